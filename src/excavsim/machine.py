@@ -1,0 +1,374 @@
+"""The excavator's parameters: one frozen, SI-valued object loaded from a data file.
+
+A machine file (TOML, see ``data/machines/paper.toml``) gives every value as
+``{ value = ..., unit = "...", source = "..." }`` in the units a person reads (mm, bar, L/min, deg);
+:meth:`Machine.load` converts them to SI once and validates them. Per-joint quantities are arrays of
+shape (3,) ordered boom, arm, bucket. Derived quantities (piston areas, valve coefficient) are
+computed when the object is built, never stored in the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from excavsim.units import to_si
+
+JOINTS = ("boom", "arm", "bucket")
+
+
+class MachineError(ValueError):
+    """A machine file or value that cannot describe a machine; the message names the field."""
+
+
+# File key -> (quantity kind, must be strictly positive)
+_JOINT_KEYS: dict[str, tuple[str, bool]] = {
+    "link_length": ("length", True),
+    "mass": ("mass", True),
+    "com_distance": ("length", True),
+    "inertia": ("inertia", True),
+    "joint_min": ("angle", False),
+    "joint_max": ("angle", False),
+    "cylinder_count": ("dimensionless", True),
+    "head_diameter": ("length", True),
+    "rod_diameter": ("length", True),
+    "stroke": ("length", True),
+    "rated_flow": ("flow", True),
+    "dead_volume_head": ("volume", True),
+    "dead_volume_rod": ("volume", True),
+    "leakage": ("leakage", False),
+    "viscous_friction": ("damping", False),
+    "coulomb_friction": ("force", False),
+    "friction_velocity": ("velocity", True),
+    "spool_natural_frequency": ("angular_frequency", True),
+    "spool_damping": ("dimensionless", True),
+    "valve_gain": ("per_voltage", True),
+}
+_TRIANGLE_KEYS: dict[str, tuple[str, bool]] = {
+    "pin_a": ("length", True),
+    "pin_b": ("length", True),
+    "pin_angle": ("angle", False),
+    "direction": ("dimensionless", False),
+    "length_min": ("length", True),
+}
+_FOURBAR_KEYS: dict[str, tuple[str, bool]] = {
+    "base_u": ("length", False),
+    "base_v": ("length", False),
+    "rocker_u": ("length", False),
+    "rocker_v": ("length", False),
+    "crank_length": ("length", True),
+    "crank_angle": ("angle", False),
+    "link_length": ("length", True),
+    "rocker_length": ("length", True),
+    "length_min": ("length", True),
+}
+_GENERAL_KEYS: dict[str, tuple[str, bool]] = {"gravity": ("acceleration", True)}
+_HYDRAULIC_KEYS: dict[str, tuple[str, bool]] = {
+    "bulk_modulus": ("pressure", True),
+    "supply_pressure": ("pressure", True),
+    "tank_pressure": ("pressure", False),
+    "relief_pressure": ("pressure", True),
+    "rated_pressure_drop": ("pressure", True),
+    "orifice_smoothing_pressure": ("pressure", True),
+    "minimum_pressure": ("pressure", True),
+    "max_command": ("voltage", True),
+}
+
+
+def _vec(values) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Machine:
+    """Parameters of a planar three-link excavator with its cylinders and valves, in SI.
+
+    Per-joint arrays have shape (3,) ordered (boom, arm, bucket); triangle-linkage arrays have shape
+    (2,) ordered (boom, arm). Areas are totals over the ``cylinder_count`` cylinders in parallel.
+    """
+
+    name: str
+    gravity: float  # [m/s^2], along -y
+    # links (Eq. 2, spec section 2)
+    link_length: np.ndarray  # (3,) l_i [m]
+    link_mass: np.ndarray  # (3,) m_i [kg]
+    com_distance: np.ndarray  # (3,) c_i, joint i to centre of mass on the link axis [m]
+    link_inertia: np.ndarray  # (3,) I_i about the centre of mass [kg m^2]
+    joint_min: np.ndarray  # (3,) declared joint range [rad]
+    joint_max: np.ndarray  # (3,) [rad]
+    # cylinders (Table 1)
+    cylinder_count: np.ndarray  # (3,) cylinders in parallel [-]
+    head_diameter: np.ndarray  # (3,) [m]
+    rod_diameter: np.ndarray  # (3,) [m]
+    stroke_max: np.ndarray  # (3,) S [m]
+    cylinder_length_min: np.ndarray  # (3,) pin-to-pin length at zero stroke L_min [m]
+    dead_volume_head: np.ndarray  # (3,) V01 [m^3]
+    dead_volume_rod: np.ndarray  # (3,) V02 [m^3]
+    leakage: np.ndarray  # (3,) C_tp [m^3/(s Pa)]
+    viscous_friction: np.ndarray  # (3,) B_p [N s/m]
+    coulomb_friction: np.ndarray  # (3,) F_c [N]
+    friction_velocity: np.ndarray  # (3,) v_s of tanh(xdot/v_s) [m/s]
+    # valves (Eqs. 5, 10)
+    rated_flow: np.ndarray  # (3,) Q_N per metering edge at rated_pressure_drop [m^3/s]
+    spool_natural_frequency: np.ndarray  # (3,) omega_v [rad/s]
+    spool_damping: np.ndarray  # (3,) zeta_v [-]
+    valve_gain: np.ndarray  # (3,) K_u = K_a K_v, normalised spool per volt [1/V]
+    # shared hydraulics
+    bulk_modulus: float  # beta [Pa]
+    supply_pressure: float  # p_s [Pa]
+    tank_pressure: float  # p_t [Pa]
+    relief_pressure: float  # a chamber above it leaves the valid range [Pa]
+    rated_pressure_drop: float  # dp_N [Pa]
+    orifice_smoothing_pressure: float  # p_lin [Pa]
+    minimum_pressure: float  # p_min floor [Pa]
+    max_command: float  # u_max [V]
+    # boom and arm triangles: L = sqrt(a^2 + b^2 - 2ab cos(sigma*theta + phi))
+    triangle_pin_a: np.ndarray  # (2,) [m]
+    triangle_pin_b: np.ndarray  # (2,) [m]
+    triangle_pin_angle: np.ndarray  # (2,) phi [rad]
+    triangle_direction: np.ndarray  # (2,) sigma, +1 or -1 [-]
+    # bucket four-bar, arm frame (origin J2, u toward J3 = (l2, 0))
+    fourbar_base: np.ndarray  # (2,) cylinder base C [m]
+    fourbar_rocker_pivot: np.ndarray  # (2,) rocker pivot M relative to J3 [m]
+    fourbar_crank_length: float  # l_K, J3 to K [m]
+    fourbar_crank_angle: float  # phi_K [rad]
+    fourbar_link_length: float  # l_KN [m]
+    fourbar_rocker_length: float  # l_MN [m]
+    sources: Mapping[str, str] = field(default_factory=dict, repr=False)
+    # derived
+    area_head: np.ndarray = field(init=False)  # (3,) A1 = n pi D_h^2 / 4 [m^2]
+    area_rod: np.ndarray = field(init=False)  # (3,) A2 = n pi (D_h^2 - D_r^2) / 4 [m^2]
+    valve_coefficient: np.ndarray = field(init=False)  # (3,) K_v = Q_N / sqrt(dp_N) [m^3/(s sqrt(Pa))]
+
+    def __post_init__(self) -> None:
+        n = self.cylinder_count
+        set_ = object.__setattr__
+        set_(self, "area_head", _vec(n * math.pi * self.head_diameter**2 / 4.0))
+        set_(self, "area_rod", _vec(n * math.pi * (self.head_diameter**2 - self.rod_diameter**2) / 4.0))
+        set_(self, "valve_coefficient", _vec(self.rated_flow / math.sqrt(self.rated_pressure_drop)))
+        set_(self, "sources", MappingProxyType(dict(self.sources)))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def load(cls, name_or_path: str | Path = "paper") -> Machine:
+        """Load a built-in machine by name (``"paper"``) or a machine TOML file by path.
+
+        Raises :class:`MachineError` with one line naming the field for any invalid content.
+        """
+        path = _resolve(name_or_path)
+        try:
+            with open(path, "rb") as f:
+                data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as exc:
+            raise MachineError(f"machine file {path}: not valid TOML: {exc}") from None
+        return cls.from_dict(data, origin=str(path))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], origin: str = "<dict>") -> Machine:
+        """Build a machine from the parsed content of a machine file (see :meth:`load`)."""
+        reader = _Reader(origin)
+        reader.check_keys(data, "", {"name", "description", "general", "hydraulics", *JOINTS})
+        name = data.get("name")
+        if not isinstance(name, str) or not name:
+            raise MachineError(f"{origin}: name: missing or not a text")
+        general = reader.table(data, "general", _GENERAL_KEYS)
+        hyd = reader.table(data, "hydraulics", _HYDRAULIC_KEYS)
+        joints = {}
+        for j in JOINTS:
+            joints[j] = reader.table(data, j, _JOINT_KEYS, with_linkage=True)
+        tri = {j: reader.table(data[j], "linkage", _TRIANGLE_KEYS, prefix=f"{j}.") for j in JOINTS[:2]}
+        bar = reader.table(data["bucket"], "linkage", _FOURBAR_KEYS, prefix="bucket.")
+        for j in JOINTS[:2]:
+            if tri[j]["direction"] not in (1.0, -1.0):
+                raise MachineError(f"{origin}: {j}.linkage.direction: must be +1 or -1, got {tri[j]['direction']:g}")
+
+        def per_joint(key: str) -> np.ndarray:
+            return _vec([joints[j][key] for j in JOINTS])
+
+        for j in JOINTS:
+            if joints[j]["rod_diameter"] >= joints[j]["head_diameter"]:
+                raise MachineError(f"{origin}: {j}.rod_diameter: must be smaller than head_diameter")
+            if joints[j]["joint_min"] >= joints[j]["joint_max"]:
+                raise MachineError(f"{origin}: {j}.joint_min: must be below joint_max")
+            if joints[j]["cylinder_count"] != round(joints[j]["cylinder_count"]):
+                raise MachineError(f"{origin}: {j}.cylinder_count: must be a whole number")
+        if hyd["tank_pressure"] >= hyd["supply_pressure"]:
+            raise MachineError(f"{origin}: hydraulics.tank_pressure: must be below supply_pressure")
+        if hyd["relief_pressure"] <= hyd["supply_pressure"]:
+            raise MachineError(f"{origin}: hydraulics.relief_pressure: must be above supply_pressure")
+
+        machine = cls(
+            name=name,
+            gravity=general["gravity"],
+            link_length=per_joint("link_length"),
+            link_mass=per_joint("mass"),
+            com_distance=per_joint("com_distance"),
+            link_inertia=per_joint("inertia"),
+            joint_min=per_joint("joint_min"),
+            joint_max=per_joint("joint_max"),
+            cylinder_count=per_joint("cylinder_count"),
+            head_diameter=per_joint("head_diameter"),
+            rod_diameter=per_joint("rod_diameter"),
+            stroke_max=per_joint("stroke"),
+            cylinder_length_min=_vec([tri["boom"]["length_min"], tri["arm"]["length_min"], bar["length_min"]]),
+            dead_volume_head=per_joint("dead_volume_head"),
+            dead_volume_rod=per_joint("dead_volume_rod"),
+            leakage=per_joint("leakage"),
+            viscous_friction=per_joint("viscous_friction"),
+            coulomb_friction=per_joint("coulomb_friction"),
+            friction_velocity=per_joint("friction_velocity"),
+            rated_flow=per_joint("rated_flow"),
+            spool_natural_frequency=per_joint("spool_natural_frequency"),
+            spool_damping=per_joint("spool_damping"),
+            valve_gain=per_joint("valve_gain"),
+            bulk_modulus=hyd["bulk_modulus"],
+            supply_pressure=hyd["supply_pressure"],
+            tank_pressure=hyd["tank_pressure"],
+            relief_pressure=hyd["relief_pressure"],
+            rated_pressure_drop=hyd["rated_pressure_drop"],
+            orifice_smoothing_pressure=hyd["orifice_smoothing_pressure"],
+            minimum_pressure=hyd["minimum_pressure"],
+            max_command=hyd["max_command"],
+            triangle_pin_a=_vec([tri[j]["pin_a"] for j in JOINTS[:2]]),
+            triangle_pin_b=_vec([tri[j]["pin_b"] for j in JOINTS[:2]]),
+            triangle_pin_angle=_vec([tri[j]["pin_angle"] for j in JOINTS[:2]]),
+            triangle_direction=_vec([tri[j]["direction"] for j in JOINTS[:2]]),
+            fourbar_base=_vec([bar["base_u"], bar["base_v"]]),
+            fourbar_rocker_pivot=_vec([bar["rocker_u"], bar["rocker_v"]]),
+            fourbar_crank_length=bar["crank_length"],
+            fourbar_crank_angle=bar["crank_angle"],
+            fourbar_link_length=bar["link_length"],
+            fourbar_rocker_length=bar["rocker_length"],
+            sources=reader.sources,
+        )
+        machine.check_strokes(origin)
+        return machine
+
+    def replace(self, **changes: Any) -> Machine:
+        """A copy with some fields changed (derived quantities recomputed)."""
+        arrays = {k: _vec(v) if isinstance(v, (list, tuple, np.ndarray)) else v for k, v in changes.items()}
+        return dataclasses.replace(self, **arrays)
+
+    # ------------------------------------------------------------------ checks
+    def check_strokes(self, origin: str | None = None, samples: int = 401) -> None:
+        """Check that every cylinder's stroke stays in [0, S] over the declared joint range.
+
+        Raises :class:`MachineError` naming the joint, the angle and the stroke found there.
+        """
+        from excavsim.model.linkage import stroke  # the linkage needs a Machine; import late
+
+        where = origin or f"machine {self.name!r}"
+        q_base = 0.5 * (self.joint_min + self.joint_max)
+        for i, joint in enumerate(JOINTS):
+            for angle in np.linspace(self.joint_min[i], self.joint_max[i], samples):
+                q = q_base.copy()
+                q[i] = angle
+                s = float(stroke(self, q)[i])
+                if not (math.isfinite(s) and -1e-9 <= s <= self.stroke_max[i] + 1e-9):
+                    raise MachineError(
+                        f"{where}: {joint}: the cylinder geometry gives stroke {s * 1e3:.1f} mm at "
+                        f"{math.degrees(angle):.2f} deg, outside [0, {self.stroke_max[i] * 1e3:.0f}] mm "
+                        f"within the declared joint range [{math.degrees(self.joint_min[i]):g}, "
+                        f"{math.degrees(self.joint_max[i]):g}] deg"
+                    )
+
+
+def builtin_machines() -> list[str]:
+    """Names of the machine files shipped with excavsim."""
+    folder = resources.files("excavsim") / "data" / "machines"
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _resolve(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise MachineError(f"machine file {path}: no such file")
+        return path
+    folder = resources.files("excavsim") / "data" / "machines"
+    candidate = folder / f"{name_or_path}.toml"
+    if not candidate.is_file():
+        raise MachineError(
+            f"machine {str(name_or_path)!r}: not a file and not a built-in; built-ins: {', '.join(builtin_machines())}"
+        )
+    return Path(str(candidate))
+
+
+class _Reader:
+    """Reads ``{value, unit, source}`` entries, converts to SI and remembers each source."""
+
+    def __init__(self, origin: str):
+        self.origin = origin
+        self.sources: dict[str, str] = {}
+
+    def fail(self, where: str, message: str) -> MachineError:
+        return MachineError(f"{self.origin}: {where}: {message}")
+
+    def check_keys(self, table: Mapping[str, Any], where: str, allowed: set[str]) -> None:
+        for key in table:
+            if key not in allowed:
+                name = f"{where}.{key}" if where else key
+                raise self.fail(name, f"unknown key; allowed: {', '.join(sorted(allowed))}")
+
+    def section(self, data: Mapping[str, Any], name: str, prefix: str = "") -> Mapping[str, Any]:
+        if name not in data:
+            raise self.fail(prefix + name, "missing section")
+        section = data[name]
+        if not isinstance(section, Mapping):
+            raise self.fail(prefix + name, "must be a table")
+        return section
+
+    def table(
+        self,
+        data: Mapping[str, Any],
+        name: str,
+        keys: Mapping[str, tuple[str, bool]],
+        prefix: str = "",
+        with_linkage: bool = False,
+    ) -> dict[str, float]:
+        section = self.section(data, name, prefix)
+        where = prefix + name
+        self.check_keys(section, where, set(keys) | ({"linkage"} if with_linkage else set()))
+        out = {}
+        for key, (kind, positive) in keys.items():
+            out[key] = self.quantity(section, f"{where}.{key}", key, kind, positive)
+        return out
+
+    def quantity(self, section: Mapping[str, Any], where: str, key: str, kind: str, positive: bool) -> float:
+        if key not in section:
+            raise self.fail(where, "missing")
+        entry = section[key]
+        if not isinstance(entry, Mapping):
+            raise self.fail(where, 'must be a table { value = ..., unit = "...", source = "..." }')
+        extra = set(entry) - {"value", "unit", "source"}
+        if extra:
+            raise self.fail(where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source")
+        for part in ("value", "unit", "source"):
+            if part not in entry:
+                raise self.fail(where, f"missing {part}")
+        value, unit, source = entry["value"], entry["unit"], entry["source"]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(where, f"value must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise self.fail(where, f"value must be finite, got {value!r}")
+        try:
+            si = to_si(kind, float(value), str(unit))
+        except KeyError as exc:
+            raise self.fail(where, exc.args[0]) from None
+        if positive and not si > 0.0:
+            raise self.fail(where, f"must be positive, got {value!r} {unit}")
+        if not positive and kind in ("leakage", "damping", "force") and si < 0.0:
+            raise self.fail(where, f"must not be negative, got {value!r} {unit}")
+        self.sources[where] = str(source)
+        return si

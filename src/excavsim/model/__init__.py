@@ -1,0 +1,1 @@
+"""The plant: pure functions of (machine, state, input), SI units throughout."""

@@ -1,0 +1,131 @@
+"""Cylinder linkages: joint angle <-> cylinder length, and the moment arm r = dL/dtheta.
+
+The paper leaves the linkages implicit; the geometry is the spec's section 1 ("Cylinder geometry and
+moment arms"). Boom and arm cylinders close a triangle with their joint,
+``L = sqrt(a^2 + b^2 - 2ab cos(psi))``, ``psi = sigma*theta + phi``. The bucket cylinder drives the
+bucket through a four-bar (rocker M-N, link N-K) in the arm frame (origin J2, u toward J3 = (l2, 0)).
+The stroke is ``x_p = L - L_min``; by virtual work the cylinder force F maps to the joint torque
+``tau = r * F`` (one cylinder per joint, so the map is diagonal).
+
+All functions take ``q``: (3,) joint angles (theta1, theta2, theta3) [rad] and return (3,) arrays
+ordered (boom, arm, bucket).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from excavsim.machine import JOINTS, Machine
+
+_FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
+
+
+def _triangle(machine: Machine, i: int, theta: float) -> tuple[float, float, float]:
+    """Length L [m], moment arm r [m/rad] and dr/dtheta [m/rad^2] of triangle cylinder i (0 or 1)."""
+    a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
+    sigma = machine.triangle_direction[i]
+    psi = sigma * theta + machine.triangle_pin_angle[i]
+    length = math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(psi))
+    r = sigma * a * b * math.sin(psi) / length
+    r_prime = (a * b * math.cos(psi) - r * r) / length
+    return length, r, r_prime
+
+
+def fourbar_points(machine: Machine, theta3: float) -> dict[str, np.ndarray]:
+    """Points of the bucket four-bar in the arm frame [m]: J3, K (bucket), M (rocker pivot), N, C.
+
+    N, where rocker and link meet the cylinder rod, is the intersection of the circles
+    |N-K| = l_KN and |N-M| = l_MN on the side away from the arm (larger v). Raises ``ValueError`` when
+    the four-bar cannot close at ``theta3``.
+    """
+    l2 = machine.link_length[1]
+    j3 = np.array([l2, 0.0])
+    ang = theta3 + machine.fourbar_crank_angle
+    k = j3 + machine.fourbar_crank_length * np.array([math.cos(ang), math.sin(ang)])
+    m = j3 + machine.fourbar_rocker_pivot
+    d_vec = k - m
+    d = math.hypot(d_vec[0], d_vec[1])
+    r_mn, r_kn = machine.fourbar_rocker_length, machine.fourbar_link_length
+    along = (r_mn**2 - r_kn**2 + d**2) / (2.0 * d)
+    h2 = r_mn**2 - along**2
+    if not h2 >= 0.0:
+        raise ValueError(f"bucket four-bar cannot close at theta3 = {math.degrees(theta3):.2f} deg")
+    h = math.sqrt(h2)
+    base = m + along * d_vec / d
+    perp = np.array([-d_vec[1], d_vec[0]]) / d
+    n1, n2 = base + h * perp, base - h * perp
+    n = n1 if n1[1] >= n2[1] else n2
+    return {"J3": j3, "K": k, "M": m, "N": n, "C": np.asarray(machine.fourbar_base, dtype=float)}
+
+
+def _bucket(machine: Machine, theta3: float) -> tuple[float, float]:
+    """Length L3 [m] and moment arm r3 = dL3/dtheta3 [m/rad] of the bucket cylinder."""
+    pts = fourbar_points(machine, theta3)
+    k, m, n, c, j3 = pts["K"], pts["M"], pts["N"], pts["C"], pts["J3"]
+    nc = n - c
+    length = math.hypot(nc[0], nc[1])
+    k_rate = np.array([-(k - j3)[1], (k - j3)[0]])  # dK/dtheta3 = z x (K - J3)
+    # Rigid link and rocker: (N-K).(dN - dK) = 0 and (N-M).dN = 0.
+    a = np.array([n - k, n - m])
+    n_rate = np.linalg.solve(a, np.array([(n - k) @ k_rate, 0.0]))
+    return length, float(nc @ n_rate) / length
+
+
+def cylinder_length(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Pin-to-pin cylinder lengths L_i(theta_i) [m], shape (3,)."""
+    return np.array([_triangle(machine, 0, q[0])[0], _triangle(machine, 1, q[1])[0], _bucket(machine, q[2])[0]])
+
+
+def stroke(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Cylinder strokes x_p = L(theta) - L_min [m], shape (3,); valid in [0, S]."""
+    return cylinder_length(machine, q) - machine.cylinder_length_min
+
+
+def moment_arm(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Moment arms r_i = dL_i/dtheta_i [m/rad], shape (3,); stroke rate is r * thetadot."""
+    return np.array([_triangle(machine, 0, q[0])[1], _triangle(machine, 1, q[1])[1], _bucket(machine, q[2])[1]])
+
+
+def moment_arm_derivative(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """dr_i/dtheta_i [m/rad^2], shape (3,): analytic for the triangles, central difference for the bucket."""
+    h = _FD_STEP
+    bucket = (_bucket(machine, q[2] + h)[1] - _bucket(machine, q[2] - h)[1]) / (2.0 * h)
+    return np.array([_triangle(machine, 0, q[0])[2], _triangle(machine, 1, q[1])[2], bucket])
+
+
+def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`stroke`: joint angles [rad] for strokes ``x_p`` [m], shape (3,).
+
+    Solved within each joint's declared range; raises ``ValueError`` naming the cylinder when a
+    stroke is not reached there.
+    """
+    q = np.empty(3)
+    for i in range(2):
+        a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
+        length = x_p[i] + machine.cylinder_length_min[i]
+        cos_psi = (a * a + b * b - length * length) / (2.0 * a * b)
+        if not -1.0 <= cos_psi <= 1.0:
+            raise ValueError(f"{JOINTS[i]} stroke {x_p[i] * 1e3:.1f} mm: no triangle closes with this length")
+        q[i] = (math.acos(cos_psi) - machine.triangle_pin_angle[i]) / machine.triangle_direction[i]
+    lo, hi = machine.joint_min[2], machine.joint_max[2]
+
+    def residual(theta3: float) -> float:
+        return _bucket(machine, theta3)[0] - machine.cylinder_length_min[2] - x_p[2]
+
+    f_lo, f_hi = residual(lo), residual(hi)
+    if f_lo * f_hi > 0.0:
+        raise ValueError(
+            f"bucket stroke {x_p[2] * 1e3:.1f} mm: not reached within the declared range "
+            f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
+        )
+    q[2] = brentq(residual, lo, hi, xtol=1e-14, rtol=1e-14)
+    for i in range(2):
+        if not machine.joint_min[i] - 1e-9 <= q[i] <= machine.joint_max[i] + 1e-9:
+            raise ValueError(
+                f"{JOINTS[i]} stroke {x_p[i] * 1e3:.1f} mm: gives {math.degrees(q[i]):.2f} deg, outside the "
+                f"declared range [{math.degrees(machine.joint_min[i]):g}, {math.degrees(machine.joint_max[i]):g}] deg"
+            )
+    return q
