@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.units import to_si
+from excavsim.units import UNITS, to_si
 
 JOINTS = ("boom", "arm", "bucket")
 
@@ -90,6 +90,54 @@ def _vec(values) -> np.ndarray:
     return a
 
 
+# Machine field -> (shape, rule, file key used in messages); rule "+" strictly positive, "0+" not
+# negative, "" any finite value. Applied to every Machine, so ``replace`` and direct construction
+# are held to the same rules as a machine file (the reader checks them first, in the file's units).
+_FIELD_RULES: dict[str, tuple[tuple[int, ...], str, str]] = {
+    "gravity": ((), "+", "general.gravity"),
+    "link_length": ((3,), "+", "link_length"),
+    "link_mass": ((3,), "+", "mass"),
+    "com_distance": ((3,), "+", "com_distance"),
+    "link_inertia": ((3,), "+", "inertia"),
+    "joint_min": ((3,), "", "joint_min"),
+    "joint_max": ((3,), "", "joint_max"),
+    "cylinder_count": ((3,), "+", "cylinder_count"),
+    "head_diameter": ((3,), "+", "head_diameter"),
+    "rod_diameter": ((3,), "+", "rod_diameter"),
+    "stroke_max": ((3,), "+", "stroke"),
+    "cylinder_length_min": ((3,), "+", "linkage.length_min"),
+    "dead_volume_head": ((3,), "+", "dead_volume_head"),
+    "dead_volume_rod": ((3,), "+", "dead_volume_rod"),
+    "leakage": ((3,), "0+", "leakage"),
+    "viscous_friction": ((3,), "0+", "viscous_friction"),
+    "coulomb_friction": ((3,), "0+", "coulomb_friction"),
+    "friction_velocity": ((3,), "+", "friction_velocity"),
+    "rated_flow": ((3,), "+", "rated_flow"),
+    "spool_natural_frequency": ((3,), "+", "spool_natural_frequency"),
+    "spool_damping": ((3,), "+", "spool_damping"),
+    "valve_gain": ((3,), "+", "valve_gain"),
+    "bulk_modulus": ((), "+", "hydraulics.bulk_modulus"),
+    "supply_pressure": ((), "+", "hydraulics.supply_pressure"),
+    "tank_pressure": ((), "", "hydraulics.tank_pressure"),
+    "relief_pressure": ((), "+", "hydraulics.relief_pressure"),
+    "rated_pressure_drop": ((), "+", "hydraulics.rated_pressure_drop"),
+    "orifice_smoothing_pressure": ((), "+", "hydraulics.orifice_smoothing_pressure"),
+    "minimum_pressure": ((), "+", "hydraulics.minimum_pressure"),
+    "max_command": ((), "+", "hydraulics.max_command"),
+    "triangle_pin_a": ((2,), "+", "linkage.pin_a"),
+    "triangle_pin_b": ((2,), "+", "linkage.pin_b"),
+    "triangle_pin_angle": ((2,), "", "linkage.pin_angle"),
+    "triangle_direction": ((2,), "", "linkage.direction"),
+    "fourbar_base": ((2,), "", "bucket.linkage.base_u/base_v"),
+    "fourbar_rocker_pivot": ((2,), "", "bucket.linkage.rocker_u/rocker_v"),
+    "fourbar_crank_length": ((), "+", "bucket.linkage.crank_length"),
+    "fourbar_crank_angle": ((), "", "bucket.linkage.crank_angle"),
+    "fourbar_link_length": ((), "+", "bucket.linkage.link_length"),
+    "fourbar_rocker_length": ((), "+", "bucket.linkage.rocker_length"),
+}
+_SHAPE_NAMES = {(3,): " (boom, arm, bucket)", (2,): "", (): ""}
+
+
 @dataclass(frozen=True, eq=False)
 class Machine:
     """Parameters of a planar three-link excavator with its cylinders and valves, in SI.
@@ -149,13 +197,28 @@ class Machine:
     # derived
     area_head: np.ndarray = field(init=False)  # (3,) A1 = n pi D_h^2 / 4 [m^2]
     area_rod: np.ndarray = field(init=False)  # (3,) A2 = n pi (D_h^2 - D_r^2) / 4 [m^2]
-    valve_coefficient: np.ndarray = field(init=False)  # (3,) K_v = Q_N / sqrt(dp_N) [m^3/(s sqrt(Pa))]
+    # (3,) K_v = Q_N / sqrt(dp_N) [m^3/(s sqrt(Pa))]
+    valve_coefficient: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
-        n = self.cylinder_count
         set_ = object.__setattr__
+        for name, (shape, _, _) in _FIELD_RULES.items():
+            value = getattr(self, name)
+            if shape:
+                value = _vec(value)
+                set_(self, name, value)
+            if np.shape(value) != shape:
+                raise MachineError(
+                    f"machine {self.name!r}: {name}: must have shape {shape}{_SHAPE_NAMES[shape]}, "
+                    f"got shape {np.shape(value)}"
+                )
+        n = self.cylinder_count
         set_(self, "area_head", _vec(n * math.pi * self.head_diameter**2 / 4.0))
-        set_(self, "area_rod", _vec(n * math.pi * (self.head_diameter**2 - self.rod_diameter**2) / 4.0))
+        set_(
+            self,
+            "area_rod",
+            _vec(n * math.pi * (self.head_diameter**2 - self.rod_diameter**2) / 4.0),
+        )
         set_(self, "valve_coefficient", _vec(self.rated_flow / math.sqrt(self.rated_pressure_drop)))
         set_(self, "sources", MappingProxyType(dict(self.sources)))
 
@@ -170,8 +233,11 @@ class Machine:
         try:
             with open(path, "rb") as f:
                 data = tomllib.load(f)
-        except tomllib.TOMLDecodeError as exc:
-            raise MachineError(f"machine file {path}: not valid TOML: {exc}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise MachineError(
+                f"machine file {path}: not valid TOML (UTF-8 text): {first_line}"
+            ) from None
         return cls.from_dict(data, origin=str(path))
 
     @classmethod
@@ -181,32 +247,23 @@ class Machine:
         reader.check_keys(data, "", {"name", "description", "general", "hydraulics", *JOINTS})
         name = data.get("name")
         if not isinstance(name, str) or not name:
-            raise MachineError(f"{origin}: name: missing or not a text")
+            raise MachineError(
+                f'{origin}: name: missing or empty; give a text, e.g. name = "paper"'
+            )
+        if not isinstance(data.get("description", ""), str):
+            raise MachineError(f"{origin}: description: must be a text")
         general = reader.table(data, "general", _GENERAL_KEYS)
         hyd = reader.table(data, "hydraulics", _HYDRAULIC_KEYS)
         joints = {}
         for j in JOINTS:
             joints[j] = reader.table(data, j, _JOINT_KEYS, with_linkage=True)
-        tri = {j: reader.table(data[j], "linkage", _TRIANGLE_KEYS, prefix=f"{j}.") for j in JOINTS[:2]}
+        tri = {
+            j: reader.table(data[j], "linkage", _TRIANGLE_KEYS, prefix=f"{j}.") for j in JOINTS[:2]
+        }
         bar = reader.table(data["bucket"], "linkage", _FOURBAR_KEYS, prefix="bucket.")
-        for j in JOINTS[:2]:
-            if tri[j]["direction"] not in (1.0, -1.0):
-                raise MachineError(f"{origin}: {j}.linkage.direction: must be +1 or -1, got {tri[j]['direction']:g}")
 
         def per_joint(key: str) -> np.ndarray:
             return _vec([joints[j][key] for j in JOINTS])
-
-        for j in JOINTS:
-            if joints[j]["rod_diameter"] >= joints[j]["head_diameter"]:
-                raise MachineError(f"{origin}: {j}.rod_diameter: must be smaller than head_diameter")
-            if joints[j]["joint_min"] >= joints[j]["joint_max"]:
-                raise MachineError(f"{origin}: {j}.joint_min: must be below joint_max")
-            if joints[j]["cylinder_count"] != round(joints[j]["cylinder_count"]):
-                raise MachineError(f"{origin}: {j}.cylinder_count: must be a whole number")
-        if hyd["tank_pressure"] >= hyd["supply_pressure"]:
-            raise MachineError(f"{origin}: hydraulics.tank_pressure: must be below supply_pressure")
-        if hyd["relief_pressure"] <= hyd["supply_pressure"]:
-            raise MachineError(f"{origin}: hydraulics.relief_pressure: must be above supply_pressure")
 
         machine = cls(
             name=name,
@@ -221,7 +278,9 @@ class Machine:
             head_diameter=per_joint("head_diameter"),
             rod_diameter=per_joint("rod_diameter"),
             stroke_max=per_joint("stroke"),
-            cylinder_length_min=_vec([tri["boom"]["length_min"], tri["arm"]["length_min"], bar["length_min"]]),
+            cylinder_length_min=_vec(
+                [tri["boom"]["length_min"], tri["arm"]["length_min"], bar["length_min"]]
+            ),
             dead_volume_head=per_joint("dead_volume_head"),
             dead_volume_rod=per_joint("dead_volume_rod"),
             leakage=per_joint("leakage"),
@@ -252,55 +311,143 @@ class Machine:
             fourbar_rocker_length=bar["rocker_length"],
             sources=reader.sources,
         )
+        machine._check_consistency(origin)
         machine.check_strokes(origin)
         return machine
 
     def replace(self, **changes: Any) -> Machine:
-        """A copy with some fields changed (derived quantities recomputed)."""
-        arrays = {k: _vec(v) if isinstance(v, (list, tuple, np.ndarray)) else v for k, v in changes.items()}
-        return dataclasses.replace(self, **arrays)
+        """A copy with some fields changed (derived quantities recomputed).
+
+        The copy is validated like a loaded machine (shapes, signs, the cross-field rules and the
+        stroke check); an invalid combination raises :class:`MachineError`.
+        """
+        arrays = {
+            k: _vec(v) if isinstance(v, (list, tuple, np.ndarray)) else v
+            for k, v in changes.items()
+        }
+        machine = dataclasses.replace(self, **arrays)
+        where = f"machine {self.name!r} (replace)"
+        machine._check_consistency(where)
+        machine.check_strokes(where)
+        return machine
 
     # ------------------------------------------------------------------ checks
-    def check_strokes(self, origin: str | None = None, samples: int = 401) -> None:
-        """Check that every cylinder's stroke stays in [0, S] over the declared joint range.
+    def _check_consistency(self, where: str) -> None:
+        """Per-value signs and the rules that relate two values; messages use the file's keys."""
+        for name, (_, rule, key) in _FIELD_RULES.items():
+            values = np.atleast_1d(getattr(self, name))
+            for i, v in enumerate(values):
+                whole = key.startswith(("general.", "hydraulics.", "bucket."))
+                label = key if whole else f"{JOINTS[i]}.{key}"  # per-joint: boom./arm./bucket.
+                if not math.isfinite(v):
+                    raise MachineError(f"{where}: {label}: must be finite, got {v!r}")
+                if rule == "+" and not v > 0.0:
+                    raise MachineError(f"{where}: {label}: must be positive (> 0), got {v:g} (SI)")
+                if rule == "0+" and v < 0.0:
+                    raise MachineError(
+                        f"{where}: {label}: must not be negative (>= 0), got {v:g} (SI)"
+                    )
+        for i, j in enumerate(JOINTS):
+            d_h, d_r = self.head_diameter[i], self.rod_diameter[i]
+            if d_r >= d_h:
+                raise MachineError(
+                    f"{where}: {j}.rod_diameter: must be smaller than head_diameter "
+                    f"({d_h * 1e3:g} mm), got {d_r * 1e3:g} mm"
+                )
+            lo, hi = math.degrees(self.joint_min[i]), math.degrees(self.joint_max[i])
+            if lo >= hi:
+                raise MachineError(
+                    f"{where}: {j}.joint_min: must be below joint_max ({hi:g} deg), got {lo:g} deg"
+                )
+            n = self.cylinder_count[i]
+            if n != round(n):
+                raise MachineError(
+                    f"{where}: {j}.cylinder_count: must be a whole number (1, 2, ...), got {n:g}"
+                )
+        for i, j in enumerate(JOINTS[:2]):
+            sigma = self.triangle_direction[i]
+            if sigma not in (1.0, -1.0):
+                raise MachineError(
+                    f"{where}: {j}.linkage.direction: must be +1 or -1, got {sigma:g}"
+                )
+        p_s, p_t, p_r = self.supply_pressure, self.tank_pressure, self.relief_pressure
+        if p_t >= p_s:
+            raise MachineError(
+                f"{where}: hydraulics.tank_pressure: must be below supply_pressure "
+                f"({p_s / 1e5:g} bar), got {p_t / 1e5:g} bar"
+            )
+        if p_r <= p_s:
+            raise MachineError(
+                f"{where}: hydraulics.relief_pressure: must be above supply_pressure "
+                f"({p_s / 1e5:g} bar), got {p_r / 1e5:g} bar"
+            )
 
-        Raises :class:`MachineError` naming the joint, the angle and the stroke found there.
+    def check_strokes(self, origin: str | None = None, samples: int = 401) -> None:
+        """Check every cylinder over its declared joint range (``samples`` angles per joint).
+
+        The linkage must close, the stroke must stay in [0, S] and be strictly monotonic (so a
+        stroke gives one angle, which :func:`~excavsim.model.linkage.joint_angle` relies on). Raises
+        :class:`MachineError` naming the joint, the angle and the stroke found there.
         """
-        from excavsim.model.linkage import stroke  # the linkage needs a Machine; import late
+        from excavsim.model.linkage import _bucket, _triangle  # the linkage needs a Machine
+
+        def length(i: int, angle: float) -> float:
+            return _triangle(self, i, angle)[0] if i < 2 else _bucket(self, angle)[0]
 
         where = origin or f"machine {self.name!r}"
-        q_base = 0.5 * (self.joint_min + self.joint_max)
         for i, joint in enumerate(JOINTS):
-            for angle in np.linspace(self.joint_min[i], self.joint_max[i], samples):
-                q = q_base.copy()
-                q[i] = angle
-                s = float(stroke(self, q)[i])
+            declared = (
+                f"[{math.degrees(self.joint_min[i]):g}, {math.degrees(self.joint_max[i]):g}] deg"
+            )
+            angles = np.linspace(self.joint_min[i], self.joint_max[i], samples)
+            strokes = np.empty(samples)
+            for k, angle in enumerate(angles):
+                try:
+                    s = length(i, float(angle)) - self.cylinder_length_min[i]
+                except ValueError:
+                    raise MachineError(
+                        f"{where}: {joint}.linkage: the linkage cannot close at "
+                        f"{math.degrees(angle):.2f} deg; it must close over the whole declared "
+                        f"joint range {declared}"
+                    ) from None
+                strokes[k] = s
                 if not (math.isfinite(s) and -1e-9 <= s <= self.stroke_max[i] + 1e-9):
                     raise MachineError(
-                        f"{where}: {joint}: the cylinder geometry gives stroke {s * 1e3:.1f} mm at "
-                        f"{math.degrees(angle):.2f} deg, outside [0, {self.stroke_max[i] * 1e3:.0f}] mm "
-                        f"within the declared joint range [{math.degrees(self.joint_min[i]):g}, "
-                        f"{math.degrees(self.joint_max[i]):g}] deg"
+                        f"{where}: {joint}: the cylinder geometry gives stroke {s * 1e3:.1f} mm "
+                        f"at {math.degrees(angle):.2f} deg, outside [0, "
+                        f"{self.stroke_max[i] * 1e3:.0f}] mm within the declared joint range "
+                        f"{declared}"
                     )
+            steps = np.diff(strokes)
+            if not (np.all(steps > 0.0) or np.all(steps < 0.0)):
+                turn = int(np.flatnonzero(np.sign(steps) != np.sign(steps[0]))[0])
+                raise MachineError(
+                    f"{where}: {joint}: the stroke is not monotonic in the declared joint range "
+                    f"{declared}: it turns near {math.degrees(angles[turn]):.2f} deg (stroke "
+                    f"{strokes[turn] * 1e3:.1f} mm), so a stroke would not give one angle"
+                )
 
 
 def builtin_machines() -> list[str]:
     """Names of the machine files shipped with excavsim."""
     folder = resources.files("excavsim") / "data" / "machines"
-    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(
+        p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml")
+    )
 
 
 def _resolve(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
         if not path.is_file():
-            raise MachineError(f"machine file {path}: no such file")
+            raise MachineError(f"machine file {path}: no such file (give a path to a .toml file)")
         return path
     folder = resources.files("excavsim") / "data" / "machines"
     candidate = folder / f"{name_or_path}.toml"
     if not candidate.is_file():
+        builtins = ", ".join(builtin_machines())
         raise MachineError(
-            f"machine {str(name_or_path)!r}: not a file and not a built-in; built-ins: {', '.join(builtin_machines())}"
+            f"machine {str(name_or_path)!r}: not a file and not a built-in; built-ins: {builtins}"
         )
     return Path(str(candidate))
 
@@ -323,10 +470,10 @@ class _Reader:
 
     def section(self, data: Mapping[str, Any], name: str, prefix: str = "") -> Mapping[str, Any]:
         if name not in data:
-            raise self.fail(prefix + name, "missing section")
+            raise self.fail(prefix + name, f"missing section; add a [{prefix}{name}] table")
         section = data[name]
         if not isinstance(section, Mapping):
-            raise self.fail(prefix + name, "must be a table")
+            raise self.fail(prefix + name, f"must be a table [{prefix}{name}], got {section!r}")
         return section
 
     def table(
@@ -345,18 +492,31 @@ class _Reader:
             out[key] = self.quantity(section, f"{where}.{key}", key, kind, positive)
         return out
 
-    def quantity(self, section: Mapping[str, Any], where: str, key: str, kind: str, positive: bool) -> float:
+    def quantity(
+        self, section: Mapping[str, Any], where: str, key: str, kind: str, positive: bool
+    ) -> float:
         if key not in section:
-            raise self.fail(where, "missing")
+            raise self.fail(
+                where,
+                f'missing; give {{ value = ..., unit = "...", source = "..." }} with unit one of '
+                f"{', '.join(UNITS[kind])}",
+            )
         entry = section[key]
         if not isinstance(entry, Mapping):
             raise self.fail(where, 'must be a table { value = ..., unit = "...", source = "..." }')
         extra = set(entry) - {"value", "unit", "source"}
         if extra:
-            raise self.fail(where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source")
+            raise self.fail(
+                where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source"
+            )
+        expected = {
+            "value": "a number",
+            "unit": f"one of {', '.join(UNITS[kind])}",
+            "source": "a text: the paper's table or the assumption and its reason",
+        }
         for part in ("value", "unit", "source"):
             if part not in entry:
-                raise self.fail(where, f"missing {part}")
+                raise self.fail(where, f"missing {part}; give {part} = {expected[part]}")
         value, unit, source = entry["value"], entry["unit"], entry["source"]
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(where, f"value must be a number, got {value!r}")
@@ -367,8 +527,8 @@ class _Reader:
         except KeyError as exc:
             raise self.fail(where, exc.args[0]) from None
         if positive and not si > 0.0:
-            raise self.fail(where, f"must be positive, got {value!r} {unit}")
+            raise self.fail(where, f"must be positive (> 0), got {value!r} {unit}")
         if not positive and kind in ("leakage", "damping", "force") and si < 0.0:
-            raise self.fail(where, f"must not be negative, got {value!r} {unit}")
+            raise self.fail(where, f"must not be negative (>= 0), got {value!r} {unit}")
         self.sources[where] = str(source)
         return si

@@ -3,7 +3,8 @@
 The paper leaves the linkages implicit; the geometry is the spec's section 1 ("Cylinder geometry and
 moment arms"). Boom and arm cylinders close a triangle with their joint,
 ``L = sqrt(a^2 + b^2 - 2ab cos(psi))``, ``psi = sigma*theta + phi``. The bucket cylinder drives the
-bucket through a four-bar (rocker M-N, link N-K) in the arm frame (origin J2, u toward J3 = (l2, 0)).
+bucket through a four-bar (rocker M-N, link N-K) in the arm frame (origin J2, u toward
+J3 = (l2, 0)).
 The stroke is ``x_p = L - L_min``; by virtual work the cylinder force F maps to the joint torque
 ``tau = r * F`` (one cylinder per joint, so the map is diagonal).
 
@@ -24,7 +25,7 @@ _FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
 
 
 def _triangle(machine: Machine, i: int, theta: float) -> tuple[float, float, float]:
-    """Length L [m], moment arm r [m/rad] and dr/dtheta [m/rad^2] of triangle cylinder i (0 or 1)."""
+    """Length L [m], moment arm r [m/rad] and dr/dtheta [m/rad^2] of triangle cylinder i (0, 1)."""
     a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
     sigma = machine.triangle_direction[i]
     psi = sigma * theta + machine.triangle_pin_angle[i]
@@ -38,8 +39,8 @@ def fourbar_points(machine: Machine, theta3: float) -> dict[str, np.ndarray]:
     """Points of the bucket four-bar in the arm frame [m]: J3, K (bucket), M (rocker pivot), N, C.
 
     N, where rocker and link meet the cylinder rod, is the intersection of the circles
-    |N-K| = l_KN and |N-M| = l_MN on the side away from the arm (larger v). Raises ``ValueError`` when
-    the four-bar cannot close at ``theta3``.
+    |N-K| = l_KN and |N-M| = l_MN on the side away from the arm (larger v). Raises ``ValueError``
+    when the four-bar cannot close at ``theta3``.
     """
     l2 = machine.link_length[1]
     j3 = np.array([l2, 0.0])
@@ -76,7 +77,9 @@ def _bucket(machine: Machine, theta3: float) -> tuple[float, float]:
 
 def cylinder_length(machine: Machine, q: np.ndarray) -> np.ndarray:
     """Pin-to-pin cylinder lengths L_i(theta_i) [m], shape (3,)."""
-    return np.array([_triangle(machine, 0, q[0])[0], _triangle(machine, 1, q[1])[0], _bucket(machine, q[2])[0]])
+    return np.array(
+        [_triangle(machine, 0, q[0])[0], _triangle(machine, 1, q[1])[0], _bucket(machine, q[2])[0]]
+    )
 
 
 def stroke(machine: Machine, q: np.ndarray) -> np.ndarray:
@@ -86,11 +89,16 @@ def stroke(machine: Machine, q: np.ndarray) -> np.ndarray:
 
 def moment_arm(machine: Machine, q: np.ndarray) -> np.ndarray:
     """Moment arms r_i = dL_i/dtheta_i [m/rad], shape (3,); stroke rate is r * thetadot."""
-    return np.array([_triangle(machine, 0, q[0])[1], _triangle(machine, 1, q[1])[1], _bucket(machine, q[2])[1]])
+    return np.array(
+        [_triangle(machine, 0, q[0])[1], _triangle(machine, 1, q[1])[1], _bucket(machine, q[2])[1]]
+    )
 
 
 def moment_arm_derivative(machine: Machine, q: np.ndarray) -> np.ndarray:
-    """dr_i/dtheta_i [m/rad^2], shape (3,): analytic for the triangles, central difference for the bucket."""
+    """dr_i/dtheta_i [m/rad^2], shape (3,).
+
+    Analytic for the triangles; a central difference (step 1e-6 rad) for the bucket.
+    """
     h = _FD_STEP
     bucket = (_bucket(machine, q[2] + h)[1] - _bucket(machine, q[2] - h)[1]) / (2.0 * h)
     return np.array([_triangle(machine, 0, q[0])[2], _triangle(machine, 1, q[1])[2], bucket])
@@ -100,15 +108,26 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
     """Inverse of :func:`stroke`: joint angles [rad] for strokes ``x_p`` [m], shape (3,).
 
     Solved within each joint's declared range; raises ``ValueError`` naming the cylinder when a
-    stroke is not reached there.
+    stroke is outside [0, S] or is not reached within the declared range.
     """
+    x_p = np.asarray(x_p, dtype=float)
+    for i, joint in enumerate(JOINTS):
+        s_max = machine.stroke_max[i]
+        if not 0.0 <= x_p[i] <= s_max:  # also rejects NaN
+            raise ValueError(
+                f"{joint} cylinder stroke {x_p[i] * 1e3:.1f} mm: outside the cylinder's stroke "
+                f"[0, {s_max * 1e3:g}] mm"
+            )
     q = np.empty(3)
     for i in range(2):
         a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
         length = x_p[i] + machine.cylinder_length_min[i]
         cos_psi = (a * a + b * b - length * length) / (2.0 * a * b)
         if not -1.0 <= cos_psi <= 1.0:
-            raise ValueError(f"{JOINTS[i]} stroke {x_p[i] * 1e3:.1f} mm: no triangle closes with this length")
+            raise ValueError(
+                f"{JOINTS[i]} cylinder stroke {x_p[i] * 1e3:.1f} mm: no triangle closes with this "
+                f"length"
+            )
         q[i] = (math.acos(cos_psi) - machine.triangle_pin_angle[i]) / machine.triangle_direction[i]
     lo, hi = machine.joint_min[2], machine.joint_max[2]
 
@@ -118,14 +137,16 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
     f_lo, f_hi = residual(lo), residual(hi)
     if f_lo * f_hi > 0.0:
         raise ValueError(
-            f"bucket stroke {x_p[2] * 1e3:.1f} mm: not reached within the declared range "
+            f"bucket cylinder stroke {x_p[2] * 1e3:.1f} mm: not reached within the declared range "
             f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
         )
     q[2] = brentq(residual, lo, hi, xtol=1e-14, rtol=1e-14)
     for i in range(2):
-        if not machine.joint_min[i] - 1e-9 <= q[i] <= machine.joint_max[i] + 1e-9:
+        lo, hi = machine.joint_min[i], machine.joint_max[i]
+        if not lo - 1e-9 <= q[i] <= hi + 1e-9:
             raise ValueError(
-                f"{JOINTS[i]} stroke {x_p[i] * 1e3:.1f} mm: gives {math.degrees(q[i]):.2f} deg, outside the "
-                f"declared range [{math.degrees(machine.joint_min[i]):g}, {math.degrees(machine.joint_max[i]):g}] deg"
+                f"{JOINTS[i]} cylinder stroke {x_p[i] * 1e3:.1f} mm: gives "
+                f"{math.degrees(q[i]):.2f} deg, outside the declared range "
+                f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
             )
     return q
