@@ -1,0 +1,478 @@
+"""The compiled plant core: the 18-state derivative and fixed-step RK4, in scalar numba code.
+
+This is the fast twin of the readable numpy reference in :mod:`excavsim.model.plant`, built from
+the same equations (spec sections 1-3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds the
+two equal (1e-10 over a 2-s run with a varying command).
+
+Speed comes from three choices: parameters arrive as one flat float64 array ``P`` read through the
+named offsets below (a tuple of arrays costs reference counting on every access, which measured
+~2x slower), no array is allocated in the inner loop, and the only trigonometry is sin/cos of the
+three absolute link angles; every other angle function follows from those by identities.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from excavsim.machine import Machine
+
+STATE_SIZE = 18
+
+# Status codes of a run that leaves the model's valid range (translated by plant.stop_from_status).
+OK = 0
+NON_FINITE = 1
+END_STOP_LOW = 2
+END_STOP_HIGH = 3
+RELIEF_HEAD = 4
+RELIEF_ROD = 5
+
+# Offsets into the flat machine-parameter array P; per-cylinder quantities take 3 slots.
+GRAVITY = 0
+LINK_LENGTH = 1
+LINK_MASS = 4
+COM = 7
+INERTIA = 10
+AREA_HEAD = 13
+AREA_ROD = 16
+STROKE_MAX = 19
+LENGTH_MIN = 22
+V01 = 25
+V02 = 28
+LEAKAGE = 31
+VISCOUS = 34
+COULOMB = 37
+FRICTION_VELOCITY = 40
+VALVE_COEFF = 43
+OMEGA_V = 46
+ZETA_V = 49
+VALVE_GAIN = 52
+BETA = 55
+P_SUPPLY = 56
+P_TANK = 57
+P_RELIEF = 58
+P_LIN = 59
+P_MIN = 60
+TRI_A = 61  # 2 slots: boom, arm
+TRI_B = 63
+TRI_SIGMA = 65
+TRI_COS_PHI = 67
+TRI_SIN_PHI = 69
+FB_BASE = 71  # 2 slots: u, v
+FB_ROCKER = 73
+FB_CRANK = 75
+FB_COS_PHIK = 76
+FB_SIN_PHIK = 77
+FB_LINK = 78
+FB_ROCKER_LENGTH = 79
+END_LOW = 80  # joint angle at the end stop below the declared range
+END_HIGH = 83  # joint angle at the end stop above the declared range
+END_LOW_IS_ZERO = 86  # 1.0 where the lower end stop is stroke 0
+N_PARAMS = 89
+
+# Offsets into the flat contact array E (spring-damper of Eq. 24; k(t) = k0 + k1 sin(w t) per axis).
+C_ACTIVE = 0
+C_UNILATERAL = 1
+C_K0 = 2  # 2 slots: x, y
+C_K1 = 4
+C_KW = 6
+C_B0 = 8
+C_B1 = 10
+C_BW = 12
+N_CONTACT = 14
+
+
+def core_params(
+    machine: Machine, end_stops: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """Pack a :class:`Machine` (and its end-stop angles, see plant.end_stop_angles) into P."""
+    f = machine
+    low, high, low_is_zero = end_stops
+    P = np.full(N_PARAMS, np.nan)
+    P[GRAVITY] = f.gravity
+    for offset, values in (
+        (LINK_LENGTH, f.link_length),
+        (LINK_MASS, f.link_mass),
+        (COM, f.com_distance),
+        (INERTIA, f.link_inertia),
+        (AREA_HEAD, f.area_head),
+        (AREA_ROD, f.area_rod),
+        (STROKE_MAX, f.stroke_max),
+        (LENGTH_MIN, f.cylinder_length_min),
+        (V01, f.dead_volume_head),
+        (V02, f.dead_volume_rod),
+        (LEAKAGE, f.leakage),
+        (VISCOUS, f.viscous_friction),
+        (COULOMB, f.coulomb_friction),
+        (FRICTION_VELOCITY, f.friction_velocity),
+        (VALVE_COEFF, f.valve_coefficient),
+        (OMEGA_V, f.spool_natural_frequency),
+        (ZETA_V, f.spool_damping),
+        (VALVE_GAIN, f.valve_gain),
+        (TRI_A, f.triangle_pin_a),
+        (TRI_B, f.triangle_pin_b),
+        (TRI_SIGMA, f.triangle_direction),
+        (TRI_COS_PHI, np.cos(f.triangle_pin_angle)),
+        (TRI_SIN_PHI, np.sin(f.triangle_pin_angle)),
+        (FB_BASE, f.fourbar_base),
+        (FB_ROCKER, f.fourbar_rocker_pivot),
+        (END_LOW, low),
+        (END_HIGH, high),
+        (END_LOW_IS_ZERO, low_is_zero),
+    ):
+        values = np.asarray(values, dtype=float)
+        P[offset : offset + values.size] = values
+    P[BETA] = f.bulk_modulus
+    P[P_SUPPLY] = f.supply_pressure
+    P[P_TANK] = f.tank_pressure
+    P[P_RELIEF] = f.relief_pressure
+    P[P_LIN] = f.orifice_smoothing_pressure
+    P[P_MIN] = f.minimum_pressure
+    P[FB_CRANK] = f.fourbar_crank_length
+    P[FB_COS_PHIK] = math.cos(f.fourbar_crank_angle)
+    P[FB_SIN_PHIK] = math.sin(f.fourbar_crank_angle)
+    P[FB_LINK] = f.fourbar_link_length
+    P[FB_ROCKER_LENGTH] = f.fourbar_rocker_length
+    assert np.all(np.isfinite(P)), "core parameter layout has a gap"
+    return P
+
+
+def contact_params(
+    stiffness: tuple[np.ndarray, np.ndarray, np.ndarray],
+    damping: tuple[np.ndarray, np.ndarray, np.ndarray],
+    unilateral: bool,
+) -> np.ndarray:
+    """Pack a spring-damper contact: per axis (offset, amplitude, omega) of stiffness, damping."""
+    E = np.zeros(N_CONTACT)
+    E[C_ACTIVE] = 1.0
+    E[C_UNILATERAL] = 1.0 if unilateral else 0.0
+    for offset, values in zip((C_K0, C_K1, C_KW), stiffness, strict=True):
+        E[offset : offset + 2] = values
+    for offset, values in zip((C_B0, C_B1, C_BW), damping, strict=True):
+        E[offset : offset + 2] = values
+    return E
+
+
+def free_space() -> np.ndarray:
+    """No contact: the environment force is zero."""
+    return np.zeros(N_CONTACT)
+
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def _orifice(dp, p_lin):
+    # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (spec section 1).
+    return dp / math.sqrt(abs(dp) + p_lin)
+
+
+@_jit
+def bucket_length_and_arm(P, cos_t3, sin_t3):
+    """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, spec section 1).
+
+    Takes cos and sin of theta3 (the caller has them from the absolute angles).
+    """
+    l2 = P[LINK_LENGTH + 1]
+    lk = P[FB_CRANK]
+    # K = J3 + l_K (cos(theta3 + phi_K), sin(theta3 + phi_K)), arm frame
+    ku = l2 + lk * (cos_t3 * P[FB_COS_PHIK] - sin_t3 * P[FB_SIN_PHIK])
+    kv = lk * (sin_t3 * P[FB_COS_PHIK] + cos_t3 * P[FB_SIN_PHIK])
+    mu = l2 + P[FB_ROCKER]
+    mv = P[FB_ROCKER + 1]
+    du = ku - mu
+    dv = kv - mv
+    d = math.sqrt(du * du + dv * dv)
+    lmn = P[FB_ROCKER_LENGTH]
+    lkn = P[FB_LINK]
+    along = (lmn * lmn - lkn * lkn + d * d) / (2.0 * d)
+    h = math.sqrt(lmn * lmn - along * along)
+    bu = mu + along * du / d
+    bv = mv + along * dv / d
+    # N: the circle intersection on the side of larger v
+    n1u = bu - h * dv / d
+    n1v = bv + h * du / d
+    n2u = bu + h * dv / d
+    n2v = bv - h * du / d
+    if n1v >= n2v:
+        nu, nv = n1u, n1v
+    else:
+        nu, nv = n2u, n2v
+    cu = nu - P[FB_BASE]
+    cv = nv - P[FB_BASE + 1]
+    length = math.sqrt(cu * cu + cv * cv)
+    # dK/dtheta3 = z x (K - J3); solve [(N-K)^T; (N-M)^T] dN = [(N-K)^T dK; 0] (Cramer)
+    kdu = -kv
+    kdv = ku - l2
+    a11 = nu - ku
+    a12 = nv - kv
+    a21 = nu - mu
+    a22 = nv - mv
+    rhs1 = a11 * kdu + a12 * kdv
+    det = a11 * a22 - a12 * a21
+    ndu = rhs1 * a22 / det
+    ndv = -rhs1 * a21 / det
+    return length, (cu * ndu + cv * ndv) / length
+
+
+@_jit
+def derivative(P, E, x, u, t, xe, xed, dx):
+    """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
+
+    ``P`` machine parameters, ``E`` contact parameters (flat arrays, offsets above); ``u`` (3,)
+    valve commands [V]; ``xe``, ``xed`` (2,) environment position and velocity [m, m/s] at time
+    ``t``. Allocation-free.
+    """
+    w1, w2, w3 = x[3], x[4], x[5]
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    m1, m2, m3 = P[LINK_MASS], P[LINK_MASS + 1], P[LINK_MASS + 2]
+    c1, c2, c3 = P[COM], P[COM + 1], P[COM + 2]
+    # absolute angles phi_i and their sines/cosines (spec section 3)
+    ph1 = x[0]
+    ph2 = x[0] + x[1]
+    ph3 = ph2 + x[2]
+    s1, co1 = math.sin(ph1), math.cos(ph1)
+    s2, co2 = math.sin(ph2), math.cos(ph2)
+    s3, co3 = math.sin(ph3), math.cos(ph3)
+    # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
+    cq2 = co2 * co1 + s2 * s1
+    sq2 = s2 * co1 - co2 * s1
+    cq3 = co3 * co2 + s3 * s2
+    sq3 = s3 * co2 - co3 * s2
+    cq23 = co3 * co1 + s3 * s1
+    sq23 = s3 * co1 - co3 * s1
+    # inertia matrix D (Eq. 3, spec section 2)
+    ka = l1 * (m2 * c2 + m3 * l2)
+    kb = m3 * l1 * c3
+    kc = m3 * l2 * c3
+    i1, i2, i3 = P[INERTIA], P[INERTIA + 1], P[INERTIA + 2]
+    d3 = i3 + m3 * c3 * c3
+    d2 = i2 + i3 + m2 * c2 * c2 + m3 * (l2 * l2 + c3 * c3)
+    d1 = i1 + i2 + i3 + m1 * c1 * c1 + m2 * (l1 * l1 + c2 * c2) + m3 * (l1 * l1 + l2 * l2 + c3 * c3)
+    D11 = d1 + 2.0 * ka * cq2 + 2.0 * kb * cq23 + 2.0 * kc * cq3
+    D12 = d2 + ka * cq2 + kb * cq23 + 2.0 * kc * cq3
+    D13 = d3 + kb * cq23 + kc * cq3
+    D22 = d2 + 2.0 * kc * cq3
+    D23 = d3 + kc * cq3
+    D33 = d3
+    # velocity-product vector h
+    sa = ka * sq2 + kb * sq23
+    sb = kb * sq23 + kc * sq3
+    sc = kc * sq3
+    h1 = -2.0 * sa * w1 * w2 - 2.0 * sb * w1 * w3 - sa * w2 * w2 - 2.0 * sb * w2 * w3 - sb * w3 * w3
+    h2 = sa * w1 * w1 - 2.0 * sc * w1 * w3 - 2.0 * sc * w2 * w3 - sc * w3 * w3
+    h3 = sb * w1 * w1 + 2.0 * sc * w1 * w2 + sc * w2 * w2
+    # gravity vector G
+    g = P[GRAVITY]
+    G3 = g * m3 * c3 * co3
+    G2 = g * (m2 * c2 + m3 * l2) * co2 + G3
+    G1 = g * (m1 * c1 + (m2 + m3) * l1) * co1 + G2
+    # boom and arm triangles: psi = sigma theta + phi expanded, so no further trigonometry
+    len_0 = 0.0
+    len_1 = 0.0
+    r0 = 0.0
+    r1 = 0.0
+    for i in range(2):
+        a = P[TRI_A + i]
+        b = P[TRI_B + i]
+        sig = P[TRI_SIGMA + i]
+        if i == 0:
+            ct, st = co1, s1
+        else:
+            ct, st = cq2, sq2
+        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
+        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
+        ln = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
+        rr = sig * a * b * sin_psi / ln
+        if i == 0:
+            len_0 = ln
+            r0 = rr
+        else:
+            len_1 = ln
+            r1 = rr
+    len_2, r2 = bucket_length_and_arm(P, cq3, sq3)
+    tau1 = 0.0
+    tau2 = 0.0
+    tau3 = 0.0
+    p_s = P[P_SUPPLY]
+    p_t = P[P_TANK]
+    p_lin = P[P_LIN]
+    p_min = P[P_MIN]
+    beta = P[BETA]
+    for i in range(3):
+        if i == 0:
+            ln, rr, w = len_0, r0, w1
+        elif i == 1:
+            ln, rr, w = len_1, r1, w2
+        else:
+            ln, rr, w = len_2, r2, w3
+        xp = ln - P[LENGTH_MIN + i]
+        xpd = rr * w
+        p1 = x[6 + i]
+        p2 = x[9 + i]
+        xv = x[12 + i]
+        # critical-centre four-way valve, spool saturated at +-1 (spec section 1)
+        xs = min(max(xv, -1.0), 1.0)
+        kv = P[VALVE_COEFF + i]
+        if xs >= 0.0:
+            q1 = kv * xs * _orifice(p_s - p1, p_lin)
+            q2 = kv * xs * _orifice(p2 - p_t, p_lin)
+        else:
+            q1 = kv * xs * _orifice(p1 - p_t, p_lin)
+            q2 = kv * xs * _orifice(p_s - p2, p_lin)
+        a1 = P[AREA_HEAD + i]
+        a2 = P[AREA_ROD + i]
+        v1 = P[V01 + i] + a1 * xp
+        v2 = P[V02 + i] + a2 * (P[STROKE_MAX + i] - xp)
+        leak = P[LEAKAGE + i] * (p1 - p2)
+        dp1 = beta / v1 * (q1 - a1 * xpd - leak)  # Eq. (7), head chamber
+        dp2 = beta / v2 * (-q2 + a2 * xpd + leak)  # Eq. (7), rod chamber
+        if p1 <= p_min and dp1 < 0.0:
+            dp1 = 0.0
+        if p2 <= p_min and dp2 < 0.0:
+            dp2 = 0.0
+        dx[6 + i] = dp1
+        dx[9 + i] = dp2
+        # cylinder force (Eq. 9, K_s = 0) and its joint torque tau = r F (virtual work)
+        force = (
+            p1 * a1
+            - p2 * a2
+            - P[VISCOUS + i] * xpd
+            - P[COULOMB + i] * math.tanh(xpd / P[FRICTION_VELOCITY + i])
+        )
+        if i == 0:
+            tau1 = rr * force
+        elif i == 1:
+            tau2 = rr * force
+        else:
+            tau3 = rr * force
+        # spool, Eq. (10) with K_u = K_a K_v (Eq. 5)
+        om = P[OMEGA_V + i]
+        dx[12 + i] = x[15 + i]
+        dx[15 + i] = (
+            om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[15 + i]
+        )
+    # environment (Eq. 24): tau_e = J_xy^T F_e enters with a minus sign
+    if E[C_ACTIVE] != 0.0:
+        j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
+        j12 = -(l2 * s2 + l3 * s3)
+        j13 = -l3 * s3
+        j21 = l1 * co1 + l2 * co2 + l3 * co3
+        j22 = l2 * co2 + l3 * co3
+        j23 = l3 * co3
+        tip_x = j21
+        tip_y = l1 * s1 + l2 * s2 + l3 * s3
+        vx = j11 * w1 + j12 * w2 + j13 * w3
+        vy = j21 * w1 + j22 * w2 + j23 * w3
+        kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
+        ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
+        bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
+        by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
+        fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
+        fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
+        if E[C_UNILATERAL] != 0.0:
+            fx = min(fx, 0.0)
+            fy = min(fy, 0.0)
+        tau1 -= j11 * fx + j21 * fy
+        tau2 -= j12 * fx + j22 * fy
+        tau3 -= j13 * fx + j23 * fy
+    # joint accelerations: solve D qdd = tau - h - G with the symmetric 3x3 adjugate
+    b1 = tau1 - h1 - G1
+    b2 = tau2 - h2 - G2
+    b3 = tau3 - h3 - G3
+    A11 = D22 * D33 - D23 * D23
+    A12 = D13 * D23 - D12 * D33
+    A13 = D12 * D23 - D13 * D22
+    A22 = D11 * D33 - D13 * D13
+    A23 = D12 * D13 - D11 * D23
+    A33 = D11 * D22 - D12 * D12
+    det = D11 * A11 + D12 * A12 + D13 * A13
+    dx[0] = w1
+    dx[1] = w2
+    dx[2] = w3
+    dx[3] = (A11 * b1 + A12 * b2 + A13 * b3) / det
+    dx[4] = (A12 * b1 + A22 * b2 + A23 * b3) / det
+    dx[5] = (A13 * b1 + A23 * b2 + A33 * b3) / det
+
+
+@_jit
+def check_state(P, x):
+    """Return (status, index) for a state: OK, non-finite, end stop or relief (module codes)."""
+    for k in range(STATE_SIZE):
+        if not math.isfinite(x[k]):
+            return NON_FINITE, k
+    for i in range(3):
+        low_is_zero = P[END_LOW_IS_ZERO + i] != 0.0
+        if x[i] < P[END_LOW + i]:
+            return (END_STOP_LOW if low_is_zero else END_STOP_HIGH), i
+        if x[i] > P[END_HIGH + i]:
+            return (END_STOP_HIGH if low_is_zero else END_STOP_LOW), i
+        if x[6 + i] > P[P_RELIEF]:
+            return RELIEF_HEAD, i
+        if x[9 + i] > P[P_RELIEF]:
+            return RELIEF_ROD, i
+    return OK, -1
+
+
+@_jit
+def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
+    """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` with the command ``u`` held.
+
+    The environment moves linearly within the interval: X_e(t) = xe0 + xed (t - t0). ``work`` is a
+    (6, 18) scratch buffer. Returns (status, index, steps done); stops at the first substep whose
+    state leaves the valid range.
+    """
+    k1 = work[0]
+    k2 = work[1]
+    k3 = work[2]
+    k4 = work[3]
+    tmp = work[4]
+    xe = work[5, :2]
+    for step in range(n_sub):
+        t = t0 + step * h
+        for j in range(2):
+            xe[j] = xe0[j] + xed[j] * (t - t0)
+        derivative(P, E, x, u, t, xe, xed, k1)
+        for k in range(STATE_SIZE):
+            tmp[k] = x[k] + 0.5 * h * k1[k]
+        for j in range(2):
+            xe[j] = xe0[j] + xed[j] * (t + 0.5 * h - t0)
+        derivative(P, E, tmp, u, t + 0.5 * h, xe, xed, k2)
+        for k in range(STATE_SIZE):
+            tmp[k] = x[k] + 0.5 * h * k2[k]
+        derivative(P, E, tmp, u, t + 0.5 * h, xe, xed, k3)
+        for k in range(STATE_SIZE):
+            tmp[k] = x[k] + h * k3[k]
+        for j in range(2):
+            xe[j] = xe0[j] + xed[j] * (t + h - t0)
+        derivative(P, E, tmp, u, t + h, xe, xed, k4)
+        for k in range(STATE_SIZE):
+            x[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+        status, where = check_state(P, x)
+        if status != OK:
+            return status, where, step + 1
+    return OK, -1, n_sub
+
+
+@_jit
+def run_open_loop(P, E, x0, commands, xe, xed, t0, h, n_sub, states):
+    """Open-loop run: hold ``commands[k]`` (3,) for tick k of ``n_sub`` RK4 steps of ``h``.
+
+    ``xe``, ``xed``: (N, 2) environment position/velocity at each tick start. Writes the state at
+    every tick boundary into ``states`` (N+1, 18). Returns (status, index, ticks completed,
+    substeps in the last tick).
+    """
+    work = np.zeros((6, STATE_SIZE))
+    x = x0.copy()
+    states[0, :] = x
+    n_ticks = commands.shape[0]
+    for k in range(n_ticks):
+        status, where, done = rk4_advance(
+            P, E, x, commands[k], t0 + k * n_sub * h, h, n_sub, xe[k], xed[k], work
+        )
+        states[k + 1, :] = x
+        if status != OK:
+            return status, where, k + 1, done
+    return OK, -1, n_ticks, n_sub

@@ -1,0 +1,209 @@
+"""The plant: 18-state excavator model, its readable numpy reference and the compiled RK4 core.
+
+State layout (18 values, SI):
+
+====== ======================== ==========
+slice  quantity                 unit
+====== ======================== ==========
+0:3    theta (boom, arm, bucket) rad
+3:6    theta dot                rad/s
+6:9    p1, head chambers        Pa
+9:12   p2, rod chambers         Pa
+12:15  x_v, normalised spools   -
+15:18  x_v dot                  1/s
+====== ======================== ==========
+
+Strokes and stroke rates are algebraic (rigid links): x_p = L(theta) - L_min, xdot_p = r theta dot.
+The equations: rigid-body dynamics (Eq. 3), cylinder force (Eq. 9), two-chamber continuity (Eq. 7
+in two-chamber form), critical-centre valve, spool (Eqs. 5, 10), contact (Eq. 24).
+
+Two implementations of the same derivative: :func:`derivative` composes the readable model
+modules (kinematics, dynamics, linkage, hydraulics); :mod:`excavsim.model._core` is the scalar numba
+twin used for speed. Both are integrated by fixed-step RK4 with the valve command held over each
+control period (``control_period = n_sub * plant_step``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from functools import lru_cache
+
+import numpy as np
+from scipy.optimize import brentq
+
+from excavsim.machine import JOINTS, Machine
+from excavsim.model import _core, dynamics, hydraulics, kinematics, linkage
+from excavsim.result import Stop, StopCause
+
+STATE_SIZE = _core.STATE_SIZE
+THETA = slice(0, 3)
+THETA_DOT = slice(3, 6)
+P_HEAD = slice(6, 9)
+P_ROD = slice(9, 12)
+SPOOL = slice(12, 15)
+SPOOL_RATE = slice(15, 18)
+
+
+class Backend(enum.Enum):
+    """Which implementation integrates the plant."""
+
+    COMPILED = "compiled"  # numba core, the default
+    REFERENCE = "reference"  # plain numpy, readable, slow
+
+
+def pack_state(
+    q, qd, p_head, p_rod, spool=(0.0, 0.0, 0.0), spool_rate=(0.0, 0.0, 0.0)
+) -> np.ndarray:
+    """Assemble the (18,) state from its parts (each (3,), SI)."""
+    return np.concatenate([q, qd, p_head, p_rod, spool, spool_rate]).astype(float)
+
+
+# --------------------------------------------------------------------------- reference derivative
+def derivative(
+    machine: Machine,
+    x: np.ndarray,
+    u: np.ndarray,
+    t: float = 0.0,
+    contact=None,
+    env_position: np.ndarray | None = None,
+    env_velocity: np.ndarray | None = None,
+) -> np.ndarray:
+    """dx/dt of the 18-state plant, composed from the model modules (the readable reference).
+
+    Parameters
+    ----------
+    x : (18,) state (layout in the module docstring).
+    u : (3,) valve commands [V].
+    t : time [s], for time-varying contact parameters.
+    contact : a contact model with ``force(t, x, xdot, x_env, xdot_env) -> (2,)`` or ``None``
+        (free space); ``env_position``/``env_velocity`` (2,) locate the environment [m, m/s].
+    """
+    q, qd = x[THETA], x[THETA_DOT]
+    p1, p2, spool, spool_rate = x[P_HEAD], x[P_ROD], x[SPOOL], x[SPOOL_RATE]
+    x_p = linkage.stroke(machine, q)
+    r = linkage.moment_arm(machine, q)
+    xp_dot = r * qd
+    q1, q2 = hydraulics.valve_flows(machine, spool, p1, p2)
+    dp1, dp2 = hydraulics.pressure_rates(machine, x_p, xp_dot, p1, p2, q1, q2)
+    tau = r * hydraulics.cylinder_force(machine, p1, p2, xp_dot)  # virtual work: tau = r F
+    tip_force = np.zeros(2)
+    if contact is not None:
+        tip = kinematics.forward(machine, q)[:2]
+        tip_rate = kinematics.jacobian(machine, q)[:2] @ qd
+        tip_force = np.asarray(
+            contact.force(t, tip, tip_rate, env_position, env_velocity), dtype=float
+        )
+    qdd = dynamics.acceleration(machine, q, qd, tau, tip_force)
+    spool_acc = hydraulics.spool_acceleration(machine, spool, spool_rate, u)
+    return np.concatenate([qd, qdd, dp1, dp2, spool_rate, spool_acc])
+
+
+def rk4_step(
+    f: Callable[[float, np.ndarray], np.ndarray], t: float, x: np.ndarray, h: float
+) -> np.ndarray:
+    """One classical Runge-Kutta step of ``dx/dt = f(t, x)``."""
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+# --------------------------------------------------------------------------- valid range
+def end_stop_angles(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Joint angles at which each cylinder reaches stroke 0 or S.
+
+    Returns ``(low, high, low_is_zero)``, each (3,): the end-stop angle below and above the declared
+    joint range [rad], and 1.0 where the lower angle is the stroke-0 end. Found by root finding on
+    :func:`linkage.stroke` outside the declared range (the geometry is checked at load time to keep
+    the stroke inside [0, S] within the range, and monotonic across it).
+    """
+    low, high, low_is_zero = np.empty(3), np.empty(3), np.empty(3)
+    mid = 0.5 * (machine.joint_min + machine.joint_max)
+
+    def stroke_of(i: int, angle: float) -> float:
+        q = mid.copy()
+        q[i] = angle
+        return float(linkage.stroke(machine, q)[i])
+
+    for i in range(3):
+        lo, hi = machine.joint_min[i], machine.joint_max[i]
+        increasing = stroke_of(i, hi) > stroke_of(i, lo)
+        low_is_zero[i] = 1.0 if increasing else 0.0
+        ends = (0.0, machine.stroke_max[i]) if increasing else (machine.stroke_max[i], 0.0)
+        low[i] = _bracket_root(lambda a, i=i, s=ends[0]: stroke_of(i, a) - s, lo, -1.0)
+        high[i] = _bracket_root(lambda a, i=i, s=ends[1]: stroke_of(i, a) - s, hi, +1.0)
+    return low, high, low_is_zero
+
+
+def _bracket_root(f: Callable[[float], float], start: float, direction: float) -> float:
+    """Root of f beyond ``start`` in ``direction``, searched in 0.5-deg steps up to 45 deg."""
+    step = math.radians(0.5)
+    a, fa = start, f(start)
+    for _ in range(90):
+        b = a + direction * step
+        try:
+            fb = f(b)
+        except ValueError:  # four-bar no longer closes: the end stop is before this angle
+            return a
+        if fa == 0.0 or fa * fb < 0.0:
+            return brentq(f, min(a, b), max(a, b), xtol=1e-13)
+        a, fa = b, fb
+    return a
+
+
+@lru_cache(maxsize=64)
+def _compiled(machine: Machine) -> _core.CoreParams:
+    return _core.core_params(machine, end_stop_angles(machine))
+
+
+def compiled_params(machine: Machine) -> _core.CoreParams:
+    """The machine packed for the compiled core (cached per Machine object)."""
+    return _compiled(machine)
+
+
+_CYLINDER_END = {
+    _core.END_STOP_LOW: "stroke 0 (fully retracted)",
+    _core.END_STOP_HIGH: "stroke S (fully extended)",
+}
+
+
+def stop_from_status(
+    machine: Machine, status: int, where: int, time: float, x: np.ndarray
+) -> Stop | None:
+    """Translate a core status code into a :class:`Stop` (``None`` for OK)."""
+    if status == _core.OK:
+        return None
+    if status == _core.NON_FINITE:
+        return Stop(
+            time, StopCause.NON_FINITE, f"state component {where}", "NaN or Inf in the state"
+        )
+    joint = JOINTS[where]
+    if status in _CYLINDER_END:
+        return Stop(
+            time,
+            StopCause.END_STOP,
+            f"{joint} cylinder at {_CYLINDER_END[status]}",
+            f"theta = {math.degrees(x[where]):.2f} deg",
+        )
+    chamber, index = ("head", 6 + where) if status == _core.RELIEF_HEAD else ("rod", 9 + where)
+    return Stop(
+        time,
+        StopCause.RELIEF,
+        f"{joint} cylinder {chamber} chamber",
+        f"{x[index] / 1e5:.1f} bar > relief {machine.relief_pressure / 1e5:.1f} bar",
+    )
+
+
+# --------------------------------------------------------------------------- initial state
+def holding_state(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """The (18,) state at rest at pose ``q`` with the pressures and spool offsets that hold it."""
+    p1, p2, spool = hydraulics.holding_state(machine, np.asarray(q, dtype=float))
+    return pack_state(q, np.zeros(3), p1, p2, spool, np.zeros(3))
+
+
+def holding_command(machine: Machine, x: np.ndarray) -> np.ndarray:
+    """Valve command [V] that keeps the spools of state ``x`` where they are (x_v = K_u u)."""
+    return x[SPOOL] / machine.valve_gain

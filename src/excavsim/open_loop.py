@@ -1,0 +1,201 @@
+"""Open-loop simulation: valve commands over time in, a :class:`~excavsim.result.Result` out.
+
+The command is held over each control period ``control_period`` (zero-order hold, as a digital
+controller would), and the plant advances in ``n_sub = control_period / plant_step`` RK4 steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from excavsim.machine import JOINTS, Machine
+from excavsim.model import _core, kinematics, linkage, plant
+from excavsim.result import Result
+
+Commands = np.ndarray | Callable[[float], np.ndarray]
+
+
+def substeps(control_period: float, plant_step: float) -> int:
+    """Number of plant steps per control period; raises ``ValueError`` unless it is a whole number."""
+    if not (control_period > 0 and plant_step > 0):
+        raise ValueError(
+            f"control_period and plant_step must be positive, got {control_period}, {plant_step}"
+        )
+    n = round(control_period / plant_step)
+    if n < 1 or abs(n * plant_step - control_period) > 1e-9 * control_period:
+        raise ValueError(
+            f"control_period {control_period} s must be a whole multiple of plant_step {plant_step} s"
+        )
+    return n
+
+
+def simulate_open_loop(
+    machine: Machine,
+    commands: Commands,
+    duration: float,
+    *,
+    initial_state: np.ndarray | None = None,
+    pose: np.ndarray | None = None,
+    plant_step: float = 5e-4,
+    control_period: float = 4e-3,
+    contact=None,
+    env_position: np.ndarray | None = None,
+    backend: plant.Backend = plant.Backend.COMPILED,
+) -> Result:
+    """Simulate the plant under valve commands.
+
+    Parameters
+    ----------
+    commands : (N, 3) array of commands [V] for each control period, or a function ``u(t) -> (3,)``
+        sampled at the start of each period. An array shorter than the duration is an error.
+    duration : [s], rounded down to whole control periods.
+    initial_state : (18,) state; default: at rest at ``pose`` with its holding pressures.
+    pose : (3,) joint angles [rad] for the default initial state; default: mid joint range.
+    contact : a contact model (see :mod:`excavsim.model.environment`) or ``None`` for free space;
+        ``env_position`` (2,) [m] locates the (fixed) environment.
+    backend : :class:`~excavsim.model.plant.Backend`.
+
+    Returns
+    -------
+    Result with joint angles, strokes, pressures, spools, commands, tip position and contact force
+    at every control tick. A run that leaves the valid range stops; ``result.stop`` says why.
+    """
+    n_sub = substeps(control_period, plant_step)
+    n_ticks = int(math.floor(duration / control_period + 1e-9))
+    if n_ticks < 1:
+        raise ValueError(
+            f"duration {duration} s is shorter than one control period {control_period} s"
+        )
+    t_ticks = np.arange(n_ticks) * control_period
+    u = _command_table(commands, t_ticks)
+    if initial_state is None:
+        if pose is None:
+            pose = 0.5 * (machine.joint_min + machine.joint_max)
+        initial_state = plant.holding_state(machine, pose)
+    x0 = np.asarray(initial_state, dtype=float)
+    if x0.shape != (plant.STATE_SIZE,):
+        raise ValueError(f"initial_state: expected shape (18,), got {x0.shape}")
+    xe = np.zeros((n_ticks, 2))
+    if env_position is not None:
+        xe[:] = np.asarray(env_position, dtype=float)
+    xed = np.zeros((n_ticks, 2))
+    params = plant.compiled_params(machine)
+    states = np.zeros((n_ticks + 1, plant.STATE_SIZE))
+    if backend is plant.Backend.COMPILED:
+        cp = _contact_params(contact)
+        status, where, ticks, _ = _core.run_open_loop(
+            params, cp, x0, u, xe, xed, 0.0, plant_step, n_sub, states
+        )
+    else:
+        status, where, ticks = _run_reference(
+            machine, params, x0, u, xe, contact, plant_step, n_sub, states
+        )
+    states = states[: ticks + 1]
+    t = np.arange(ticks + 1) * control_period
+    stop = plant.stop_from_status(machine, status, where, t[-1], states[-1])
+    u_rec = np.vstack([u[:ticks], u[ticks - 1 : ticks]])  # command in force at each recorded time
+    signals, units = plant_signals(
+        machine, states, u_rec, contact, t, xe[np.minimum(np.arange(ticks + 1), n_ticks - 1)]
+    )
+    return Result(
+        t=t,
+        signals=signals,
+        units=units,
+        stop=stop,
+        meta={"plant_step": plant_step, "control_period": control_period, "backend": backend.value},
+    )
+
+
+def _command_table(commands: Commands, t_ticks: np.ndarray) -> np.ndarray:
+    if callable(commands):
+        table = np.array([np.asarray(commands(float(t)), dtype=float) for t in t_ticks])
+    else:
+        table = np.asarray(commands, dtype=float)
+        if table.ndim != 2 or table.shape[1] != 3:
+            raise ValueError(f"commands: expected shape (N, 3), got {table.shape}")
+        if table.shape[0] < len(t_ticks):
+            raise ValueError(
+                f"commands: {table.shape[0]} rows cover less than the {len(t_ticks)} control periods"
+            )
+        table = table[: len(t_ticks)]
+    if table.shape != (len(t_ticks), 3) or not np.all(np.isfinite(table)):
+        raise ValueError("commands: must give three finite values [V] per control period")
+    return np.ascontiguousarray(table)
+
+
+def _contact_params(contact) -> _core.ContactParams:
+    if contact is None:
+        return _core.free_space()
+    return contact.core_params()
+
+
+def _run_reference(machine, params, x0, u, xe, contact, h, n_sub, states):
+    """The same loop as ``_core.run_open_loop`` with the numpy reference derivative."""
+    x = x0.copy()
+    states[0] = x
+    zero = np.zeros(2)
+    for k in range(u.shape[0]):
+        t0 = k * n_sub * h
+
+        def f(t, y, k=k):
+            return plant.derivative(machine, y, u[k], t, contact, xe[k], zero)
+
+        for j in range(n_sub):
+            x = plant.rk4_step(f, t0 + j * h, x, h)
+            status, where = _core.check_state.py_func(params, x)
+            if status != _core.OK:
+                states[k + 1] = x
+                return status, where, k + 1
+        states[k + 1] = x
+    return _core.OK, -1, u.shape[0]
+
+
+def plant_signals(
+    machine: Machine, states: np.ndarray, commands: np.ndarray, contact, t, env_position
+):
+    """Named signals (and their units) computed from a record of plant states (N, 18)."""
+    n = states.shape[0]
+    strokes = np.empty((n, 3))
+    stroke_rates = np.empty((n, 3))
+    tip = np.empty((n, 3))
+    tip_rate = np.empty((n, 2))
+    for k in range(n):
+        q, qd = states[k, plant.THETA], states[k, plant.THETA_DOT]
+        if not np.all(np.isfinite(states[k])):  # a run stopped by a non-finite state
+            strokes[k] = stroke_rates[k] = tip[k] = np.nan
+            tip_rate[k] = np.nan
+            continue
+        strokes[k] = linkage.stroke(machine, q)
+        stroke_rates[k] = linkage.moment_arm(machine, q) * qd
+        tip[k] = kinematics.forward(machine, q)
+        tip_rate[k] = kinematics.jacobian(machine, q)[:2] @ qd
+    signals: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+
+    def add(name, values, unit):
+        signals[name] = np.ascontiguousarray(values)
+        units[name] = unit
+
+    for i, j in enumerate(JOINTS):
+        add(f"theta_{j}", states[:, i], "rad")
+        add(f"theta_dot_{j}", states[:, 3 + i], "rad/s")
+        add(f"stroke_{j}", strokes[:, i], "m")
+        add(f"stroke_rate_{j}", stroke_rates[:, i], "m/s")
+        add(f"p_head_{j}", states[:, 6 + i], "Pa")
+        add(f"p_rod_{j}", states[:, 9 + i], "Pa")
+        add(f"spool_{j}", states[:, 12 + i], "-")
+        add(f"u_{j}", commands[:, i], "V")
+    add("tip_x", tip[:, 0], "m")
+    add("tip_y", tip[:, 1], "m")
+    add("tip_gamma", tip[:, 2], "rad")
+    if contact is not None:
+        zero = np.zeros(2)
+        force = np.array(
+            [contact.force(t[k], tip[k, :2], tip_rate[k], env_position[k], zero) for k in range(n)]
+        )
+        add("force_x", force[:, 0], "N")
+        add("force_y", force[:, 1], "N")
+    return signals, units

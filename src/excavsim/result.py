@@ -1,0 +1,105 @@
+"""Simulation results: time, named signals with units, and why a run stopped early.
+
+Modelled on python-control's ``TimeResponseData``: one object, signals by name, units alongside,
+exported to plain formats (CSV, Parquet) that other tools read. Files are written to a temporary
+name first and renamed, so an interrupted export leaves no half-written file.
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+class StopCause(enum.Enum):
+    """Why a run left the model's valid range."""
+
+    NON_FINITE = "non-finite state"
+    END_STOP = "cylinder at its end stop"
+    RELIEF = "pressure above relief"
+
+
+@dataclass(frozen=True)
+class Stop:
+    """Where, when and why a simulation stopped before its end."""
+
+    time: float  # [s]
+    cause: StopCause
+    where: str  # e.g. "boom cylinder, stroke 0" or "arm cylinder head chamber"
+    detail: str = ""
+
+    @property
+    def message(self) -> str:
+        extra = f" ({self.detail})" if self.detail else ""
+        return (
+            f"simulation stopped at t = {self.time:.4f} s: {self.cause.value}: {self.where}{extra}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Result:
+    """A simulation's record: ``t`` (N,) [s] and signals (N,) each, by name, with units.
+
+    ``stop`` is ``None`` for a run that reached its end, else a :class:`Stop`; the record then ends
+    at the stop.
+    """
+
+    t: np.ndarray
+    signals: Mapping[str, np.ndarray]
+    units: Mapping[str, str]
+    stop: Stop | None = None
+    meta: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached its end inside the valid range."""
+        return self.stop is None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.signals)}") from None
+
+    def names(self) -> list[str]:
+        return list(self.signals)
+
+    def _columns(self) -> tuple[list[str], list[np.ndarray]]:
+        names = ["t"] + list(self.signals)
+        return names, [self.t] + [np.asarray(self.signals[n]) for n in self.signals]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write all signals as CSV; the header is ``name [unit]``."""
+        path = Path(path)
+        names, cols = self._columns()
+        units = {"t": "s", **self.units}
+        tmp = path.with_name(path.name + ".part")
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow([f"{n} [{units[n]}]" for n in names])
+            w.writerows(np.column_stack(cols).tolist())
+        os.replace(tmp, path)
+        return path
+
+    def to_parquet(self, path: str | Path) -> Path:
+        """Write all signals as a Parquet table; units go into the column metadata."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        path = Path(path)
+        names, cols = self._columns()
+        units = {"t": "s", **self.units}
+        fields = [pa.field(n, pa.float64(), metadata={"unit": units[n]}) for n in names]
+        table = pa.Table.from_arrays(
+            [pa.array(np.asarray(c, dtype=float)) for c in cols], schema=pa.schema(fields)
+        )
+        tmp = path.with_name(path.name + ".part")
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+        return path
