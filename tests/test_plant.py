@@ -218,3 +218,31 @@ def test_end_stop_angles_match_the_stroke_limits(machine):
             expected = 0.0 if at_zero else machine.stroke_max[i]
             assert linkage.stroke(machine, q)[i] == pytest.approx(expected, abs=1e-9)
         assert low[i] <= machine.joint_min[i] and high[i] >= machine.joint_max[i]
+
+
+def test_compiled_outputs_equal_the_model_functions(machine):
+    from excavsim.model import kinematics
+
+    rng = np.random.default_rng(3)
+    states = np.array([_random_state(machine, rng) for _ in range(100)])
+    n = len(states)
+    strokes, rates, tip, tip_rate = (
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 2)),
+    )
+    _core.plant_outputs(plant.compiled_params(machine), states, strokes, rates, tip, tip_rate)
+    for k, x in enumerate(states):
+        q, qd = x[plant.THETA], x[plant.THETA_DOT]
+        assert np.allclose(strokes[k], linkage.stroke(machine, q), rtol=0, atol=1e-12)
+        assert np.allclose(rates[k], linkage.moment_arm(machine, q) * qd, rtol=0, atol=1e-12)
+        assert np.allclose(tip[k, :2], kinematics.forward(machine, q)[:2], rtol=0, atol=1e-12)
+        assert math.isclose(
+            math.remainder(tip[k, 2] - kinematics.forward(machine, q)[2], 2 * math.pi),
+            0.0,
+            abs_tol=1e-12,
+        )
+        assert np.allclose(
+            tip_rate[k], kinematics.jacobian(machine, q)[:2] @ qd, rtol=0, atol=1e-12
+        )

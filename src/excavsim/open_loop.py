@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from excavsim.machine import JOINTS, Machine
-from excavsim.model import _core, kinematics, linkage, plant
+from excavsim.model import _core, plant
 from excavsim.result import Result
 
 Commands = np.ndarray | Callable[[float], np.ndarray]
@@ -162,16 +162,14 @@ def plant_signals(
     stroke_rates = np.empty((n, 3))
     tip = np.empty((n, 3))
     tip_rate = np.empty((n, 2))
-    for k in range(n):
-        q, qd = states[k, plant.THETA], states[k, plant.THETA_DOT]
-        if not np.all(np.isfinite(states[k])):  # a run stopped by a non-finite state
-            strokes[k] = stroke_rates[k] = tip[k] = np.nan
-            tip_rate[k] = np.nan
-            continue
-        strokes[k] = linkage.stroke(machine, q)
-        stroke_rates[k] = linkage.moment_arm(machine, q) * qd
-        tip[k] = kinematics.forward(machine, q)
-        tip_rate[k] = kinematics.jacobian(machine, q)[:2] @ qd
+    _core.plant_outputs(
+        plant.compiled_params(machine),
+        np.ascontiguousarray(states),
+        strokes,
+        stroke_rates,
+        tip,
+        tip_rate,
+    )
     signals: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
 

@@ -476,3 +476,59 @@ def run_open_loop(P, E, x0, commands, xe, xed, t0, h, n_sub, states):
         if status != OK:
             return status, where, k + 1, done
     return OK, -1, n_ticks, n_sub
+
+
+@_jit
+def cylinder_geometry(P, q, out_length, out_arm):
+    """Cylinder lengths L (3,) [m] and moment arms r (3,) [m/rad] at joint angles ``q``."""
+    ph2 = q[0] + q[1]
+    ph3 = ph2 + q[2]
+    s1, co1 = math.sin(q[0]), math.cos(q[0])
+    s2, co2 = math.sin(ph2), math.cos(ph2)
+    s3, co3 = math.sin(ph3), math.cos(ph3)
+    trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
+    for i in range(2):
+        a = P[TRI_A + i]
+        b = P[TRI_B + i]
+        sig = P[TRI_SIGMA + i]
+        ct, st = trig[i]
+        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
+        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
+        out_length[i] = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
+        out_arm[i] = sig * a * b * sin_psi / out_length[i]
+    out_length[2], out_arm[2] = bucket_length_and_arm(P, co3 * co2 + s3 * s2, s3 * co2 - co3 * s2)
+
+
+@_jit
+def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
+    """Strokes, stroke rates, tip pose (x, y, gamma) and tip velocity for a record of states (N, 18)."""
+    length = np.empty(3)
+    arm = np.empty(3)
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    for k in range(states.shape[0]):
+        x = states[k]
+        finite = True
+        for j in range(STATE_SIZE):
+            if not math.isfinite(x[j]):
+                finite = False
+        if not finite:
+            strokes[k, :] = np.nan
+            stroke_rates[k, :] = np.nan
+            tip[k, :] = np.nan
+            tip_rate[k, :] = np.nan
+            continue
+        cylinder_geometry(P, x, length, arm)
+        for i in range(3):
+            strokes[k, i] = length[i] - P[LENGTH_MIN + i]
+            stroke_rates[k, i] = arm[i] * x[3 + i]
+        ph1 = x[0]
+        ph2 = x[0] + x[1]
+        ph3 = ph2 + x[2]
+        s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
+        c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
+        tip[k, 0] = l1 * c1 + l2 * c2 + l3 * c3
+        tip[k, 1] = l1 * s1 + l2 * s2 + l3 * s3
+        tip[k, 2] = ph3
+        w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
+        tip_rate[k, 0] = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
+        tip_rate[k, 1] = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
