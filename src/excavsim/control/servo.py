@@ -1,0 +1,191 @@
+"""Cylinder stroke servo: the nonlinear PI of Eq. (15) and its linear PI baseline.
+
+One law per cylinder, vectorised over the cylinders (shape (n,), ordered boom, arm, bucket). Each
+control tick k, with period delta [s] (spec section 5, Eq. (15) written in full):
+
+    e_k     = x_pd - x_p                                   stroke error [m]
+    edot_k  = (e_k - e_{k-1}) / delta                      error rate [m/s]; 0 on the first tick
+    I_k     = (I_{k-1} + e_k delta + K_ff xdd_pd delta) * a / (a + edot_k^2)      # Eq. (15)
+    u_k     = sat(K_p e_k + K_i I_k + u_ff, +-u_max)       valve command [V]
+
+The factor ``a / (a + edot^2)`` is applied once per tick, so the integral leaks at a rate of about
+``edot^2 / (a delta)`` while the error moves fast and integrates normally while it moves slowly. The
+linear PI baseline is the same law without the factor (``a = inf``), with the same K_p, K_i, K_ff.
+
+Corrections and choices (see docs/parts/controllers.md):
+
+* [C] The paper's Eq. (15) names two different constants K_a (the amplifier gain of Eq. (10) and
+  this gain). Here the integrator gain on the reference acceleration is ``K_ff`` [s^2]; it acts on
+  the *stroke* acceleration ``xdd_pd`` (the paper writes the joint acceleration), so
+  ``K_i K_ff xd_pd`` is a velocity feed-forward in volts.
+* First tick: there is no e_{k-1}, so edot = 0 (no leak). This avoids a spurious leak from an
+  arbitrary initial "previous error".
+* Anti-windup (conditional integration): the candidate integral I_k is rejected (I_k = I_{k-1},
+  neither integration nor leak) when the command it gives is saturated and has the sign of the
+  error, i.e. when integrating would push further into saturation. The factor is written
+  ``1 / (1 + edot^2 / a)`` so that ``a = inf`` gives exactly 1.
+
+The arithmetic of :func:`step` is plain element-wise array math (no Python objects inside the
+formulas) so that a compiled kernel can mirror it; this module is the readable reference.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+
+def _frozen_array(value, n: int | None = None) -> np.ndarray:
+    a = np.array(value, dtype=float)
+    if n is not None:
+        a = np.broadcast_to(a, (n,)).copy()
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class StrokeServoParams:
+    """Gains of the per-cylinder stroke PI (Eq. 15); arrays of shape (n,), one entry per cylinder.
+
+    Parameters
+    ----------
+    proportional_gain : (n,) K_p [V/m]
+    integral_gain : (n,) K_i [V/(m s)]
+    feedforward_gain : (n,) K_ff [s^2], gain of the reference stroke acceleration inside the
+        integral (the paper's second K_a, renamed [C]). Choose ``1 / (K_i K_vel)`` for a unit
+        velocity feed-forward (spec section 5); 0 when a separate ``u_ff`` is used.
+    leak_constant : (n,) a [(m/s)^2] of the factor ``a / (a + edot^2)``; ``inf`` gives linear PI.
+    period : control period delta [s].
+    max_command : u_max [V], the command is saturated to +-u_max.
+
+    Scalars are broadcast to ``n_cylinders`` entries (3 by default).
+    """
+
+    proportional_gain: np.ndarray
+    integral_gain: np.ndarray
+    feedforward_gain: np.ndarray
+    leak_constant: np.ndarray
+    period: float
+    max_command: float
+    n_cylinders: int = 3
+
+    def __post_init__(self) -> None:
+        n = self.n_cylinders
+        for name in ("proportional_gain", "integral_gain", "feedforward_gain", "leak_constant"):
+            value = _frozen_array(getattr(self, name), n)
+            object.__setattr__(self, name, value)
+            if np.any(np.isnan(value)):
+                raise ValueError(f"StrokeServoParams.{name}: NaN")
+        if not np.all(self.leak_constant > 0.0):
+            raise ValueError("StrokeServoParams.leak_constant: a must be > 0 (inf for linear PI)")
+        if not (math.isfinite(self.period) and self.period > 0.0):
+            raise ValueError(f"StrokeServoParams.period: must be > 0 s, got {self.period}")
+        if not self.max_command > 0.0:
+            raise ValueError(
+                f"StrokeServoParams.max_command: must be > 0 V, got {self.max_command}"
+            )
+
+    @property
+    def is_linear(self) -> bool:
+        """True when every leak constant is infinite (the linear PI baseline)."""
+        return bool(np.all(np.isinf(self.leak_constant)))
+
+    def linear(self) -> StrokeServoParams:
+        """The linear PI baseline: same K_p, K_i, K_ff, period and saturation, with ``a = inf``."""
+        return dataclasses.replace(self, leak_constant=np.full(self.n_cylinders, math.inf))
+
+
+class StrokeServoState(NamedTuple):
+    """Memory of the stroke PI between ticks.
+
+    Attributes
+    ----------
+    integral : (n,) I_{k-1} [m s], the (leaky) integral of Eq. (15)
+    previous_error : (n,) e_{k-1} [m]
+    primed : False before the first tick (no e_{k-1} yet, so edot = 0 on that tick)
+    """
+
+    integral: np.ndarray
+    previous_error: np.ndarray
+    primed: bool
+
+
+def init(params: StrokeServoParams, integral: np.ndarray | None = None) -> StrokeServoState:
+    """State before the first tick: integral ``integral`` (default 0) [m s], no previous error.
+
+    Parameters
+    ----------
+    params : the servo gains (gives the number of cylinders)
+    integral : (n,) initial integral [m s]; 0 suits a critical-centre valve holding at null.
+    """
+    n = params.n_cylinders
+    i0 = np.zeros(n) if integral is None else np.array(integral, dtype=float).reshape(n)
+    return StrokeServoState(integral=i0, previous_error=np.zeros(n), primed=False)
+
+
+def leak_factor(error_rate: np.ndarray, leak_constant: np.ndarray) -> np.ndarray:
+    """The per-tick integral factor ``a / (a + edot^2)`` of Eq. (15), written ``1/(1 + edot^2/a)``.
+
+    Parameters
+    ----------
+    error_rate : (n,) edot [m/s]
+    leak_constant : (n,) a [(m/s)^2]; ``inf`` gives 1 (linear PI)
+
+    Returns
+    -------
+    (n,) factor in (0, 1] [-]
+    """
+    return 1.0 / (1.0 + error_rate * error_rate / leak_constant)
+
+
+def step(
+    params: StrokeServoParams,
+    state: StrokeServoState,
+    stroke_reference: np.ndarray,
+    stroke: np.ndarray,
+    stroke_reference_acceleration: np.ndarray,
+    feedforward_command: np.ndarray | float = 0.0,
+) -> tuple[np.ndarray, StrokeServoState]:
+    """One control tick of the stroke PI (Eq. 15), for all cylinders at once.
+
+    Parameters
+    ----------
+    params : gains, period and saturation
+    state : memory from the previous tick (:func:`init` before the first)
+    stroke_reference : (n,) x_pd [m]
+    stroke : (n,) measured x_p [m]
+    stroke_reference_acceleration : (n,) xdd_pd [m/s^2], enters the integral through K_ff
+    feedforward_command : (n,) or scalar u_ff [V] added before saturation (TDE feed-forward, spec
+        section 4.6); 0 by default
+
+    Returns
+    -------
+    command : (n,) valve command u_k [V], within +-u_max
+    state : the memory for the next tick
+    """
+    delta = params.period
+    u_max = params.max_command
+    error = np.asarray(stroke_reference, dtype=float) - np.asarray(stroke, dtype=float)
+    # First tick: no e_{k-1}, so edot = 0.
+    error_rate = (error - state.previous_error) / delta if state.primed else np.zeros_like(error)
+
+    # Eq. (15) [C]: K_ff acts on the stroke acceleration; leak applied once per tick.
+    candidate = (
+        state.integral
+        + error * delta
+        + params.feedforward_gain * stroke_reference_acceleration * delta
+    ) * leak_factor(error_rate, params.leak_constant)
+    u_candidate = (
+        params.proportional_gain * error + params.integral_gain * candidate + feedforward_command
+    )
+
+    # Anti-windup: hold I when the command is saturated and the error pushes the same way.
+    hold = (np.abs(u_candidate) > u_max) & (np.sign(error) == np.sign(u_candidate))
+    integral = np.where(hold, state.integral, candidate)
+    u = params.proportional_gain * error + params.integral_gain * integral + feedforward_command
+    command = np.clip(u, -u_max, u_max)
+    return command, StrokeServoState(integral=integral, previous_error=error, primed=True)

@@ -1,0 +1,234 @@
+"""Figures of merit of a run (spec section 8), as functions of plain arrays.
+
+Conventions: ``t`` is an increasing (N,) time array [s]; signals are (N,) or (N, k) arrays sampled
+at ``t`` (one column per axis or cylinder). A ``window`` (t_start, t_end) [s] keeps the samples with
+t_start <= t <= t_end; ``None`` keeps all. Averages are time averages computed with the trapezoidal
+rule, (1/T) integral(...) dt over the kept samples, so they do not depend on the sampling being
+uniform; on a uniform grid they equal the sample means up to the end-point weights.
+
+* RMS over a window: sqrt((1/T) integral e^2 dt).
+* Running RMS: sqrt((1/t) integral_0^t e^2 dt), t measured from the first sample.
+* Settling time: the time after the step from which the response stays within +-band * |step| of
+  the final value (2 % and 5 % bands in the spec), the last exit from the band located by linear
+  interpolation between samples.
+* Overshoot: the largest excursion beyond the final value in the direction of the step, in % of the
+  step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from excavsim.control.contour import polyline_contour_error
+
+
+def _windowed(t, signal, window):
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(signal, dtype=float)
+    if t.ndim != 1 or x.shape[0] != t.shape[0]:
+        raise ValueError(f"signal of shape {x.shape} does not match time of shape {t.shape}")
+    if np.any(np.diff(t) <= 0.0):
+        raise ValueError("time must be strictly increasing")
+    if window is not None:
+        keep = (t >= window[0]) & (t <= window[1])
+        if not np.any(keep):
+            raise ValueError(f"no samples in the window [{window[0]}, {window[1]}] s")
+        t, x = t[keep], x[keep]
+    return t, x
+
+
+def _time_mean(t, x):
+    if t.shape[0] == 1:
+        return x[0]
+    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
+    return np.sum(0.5 * (x[1:] + x[:-1]) * dt, axis=0) / (t[-1] - t[0])  # trapezoidal rule
+
+
+def rms(t, signal, window=None):
+    """Time RMS sqrt((1/T) integral e^2 dt) of ``signal`` over ``window``.
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    signal : (N,) or (N, k) e [any unit]
+    window : (t_start, t_end) [s] or None
+
+    Returns
+    -------
+    float or (k,) RMS, in the unit of ``signal``
+    """
+    t, x = _windowed(t, signal, window)
+    return np.sqrt(_time_mean(t, x * x))
+
+
+def mean(t, signal, window=None):
+    """Time mean (1/T) integral e dt of ``signal`` over ``window``; float or (k,)."""
+    t, x = _windowed(t, signal, window)
+    return _time_mean(t, x)
+
+
+def running_rms(t, signal):
+    """Running RMS sqrt((1/t) integral_0^t e^2 dt), t from the first sample; (N,) or (N, k).
+
+    At the first sample (t = 0) it is |e(0)|.
+    """
+    t, x = _windowed(t, signal, None)
+    sq = x * x
+    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
+    integral = np.concatenate(
+        [np.zeros_like(sq[:1]), np.cumsum(0.5 * (sq[1:] + sq[:-1]) * dt, axis=0)]
+    )
+    elapsed = (t - t[0]).reshape((-1,) + (1,) * (x.ndim - 1))
+    out = np.empty_like(sq)
+    out[0] = np.abs(x[0])
+    out[1:] = np.sqrt(integral[1:] / elapsed[1:])
+    return out
+
+
+def contour_error_rms(t, positions, vertices, window=None) -> float:
+    """RMS of the signed contour error of tip positions to a line or polyline [m].
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    positions : (N, 2) tip positions X [m]
+    vertices : (M, 2) path vertices in the travel direction (M = 2 for a line) [m]
+    window : (t_start, t_end) [s] or None
+    """
+    eps = polyline_contour_error(np.asarray(positions, dtype=float), vertices).error
+    return float(rms(t, eps, window))
+
+
+class TrackingErrorRMS(NamedTuple):
+    """RMS tracking error: ``per_axis`` (k,) [m] and ``norm``, the RMS of |e| [m]."""
+
+    per_axis: np.ndarray
+    norm: float
+
+
+def tracking_error_rms(t, reference, actual, window=None) -> TrackingErrorRMS:
+    """RMS of e = X_r - X per axis and of its Euclidean norm (spec section 8).
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    reference, actual : (N, k) X_r and X [m]
+    window : (t_start, t_end) [s] or None
+    """
+    e = np.asarray(reference, dtype=float) - np.asarray(actual, dtype=float)
+    per_axis = np.atleast_1d(rms(t, e, window))
+    norm = float(rms(t, np.linalg.norm(e.reshape(e.shape[0], -1), axis=1), window))
+    return TrackingErrorRMS(per_axis, norm)
+
+
+class ForceErrorStats(NamedTuple):
+    """Force error F_e - F_d over a window: time ``mean`` and ``rms`` [N], each float or (k,)."""
+
+    mean: np.ndarray
+    rms: np.ndarray
+
+
+def force_error_stats(t, force, desired_force, window=None) -> ForceErrorStats:
+    """Mean and RMS of F_e - F_d over ``window`` (spec section 8 scores [2, 8] s).
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    force : (N,) or (N, k) measured contact force F_e [N]
+    desired_force : scalar, (k,) or like ``force``: F_d [N]
+    window : (t_start, t_end) [s] or None
+    """
+    err = np.asarray(force, dtype=float) - np.asarray(desired_force, dtype=float)
+    return ForceErrorStats(mean(t, err, window), rms(t, err, window))
+
+
+def stroke_error_rms(t, stroke_reference, stroke, window=None):
+    """RMS of x_pd - x_p per cylinder [m]; (N, 3) arrays give (3,)."""
+    e = np.asarray(stroke_reference, dtype=float) - np.asarray(stroke, dtype=float)
+    return rms(t, e, window)
+
+
+def settling_time(t, response, final_value, step_size, band=0.02, step_time=0.0) -> float:
+    """Time after ``step_time`` from which ``response`` stays within +-band*|step_size| of final.
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    response : (N,) y
+    final_value : the final reference y_f (same unit as ``response``)
+    step_size : the step height (same unit); the band is band * |step_size|
+    band : relative half-width of the band (0.02 or 0.05) [-]
+    step_time : time of the step [s]; samples before it are ignored
+
+    Returns
+    -------
+    settling time [s] from ``step_time``; 0 if the response never leaves the band after the step,
+    ``inf`` if it is outside the band at the last sample.
+    """
+    t, y = _windowed(t, response, None)
+    if y.ndim != 1:
+        raise ValueError("settling_time: response must be (N,)")
+    keep = t >= step_time
+    t, y = t[keep], y[keep]
+    tolerance = band * abs(step_size)
+    excess = np.abs(y - final_value) - tolerance  # > 0 outside the band
+    outside = np.nonzero(excess > 0.0)[0]
+    if outside.size == 0:
+        return 0.0
+    j = int(outside[-1])
+    if j == t.shape[0] - 1:
+        return math.inf
+    # Last exit: interpolate the band crossing between samples j (outside) and j+1 (inside).
+    frac = excess[j] / (excess[j] - excess[j + 1])
+    return float(t[j] + frac * (t[j + 1] - t[j]) - step_time)
+
+
+def overshoot(response, initial_value, final_value) -> float:
+    """Overshoot [%]: largest excursion beyond ``final_value`` in the step's direction, per step.
+
+    Parameters
+    ----------
+    response : (N,) y after the step
+    initial_value, final_value : y before the step and the final reference
+
+    Returns
+    -------
+    100 * max(0, max(sign(step) (y - y_f))) / |step|  [%]
+    """
+    step = final_value - initial_value
+    if step == 0.0:
+        raise ValueError("overshoot: zero step")
+    y = np.asarray(response, dtype=float)
+    return float(100.0 * max(0.0, np.max(np.sign(step) * (y - final_value))) / abs(step))
+
+
+class StepResponseMetrics(NamedTuple):
+    """Settling times for the 2 % and 5 % bands [s] and overshoot [%] of a step response."""
+
+    settling_time_2pct: float
+    settling_time_5pct: float
+    overshoot_pct: float
+
+
+def step_response_metrics(
+    t, response, initial_value, final_value, step_time=0.0
+) -> StepResponseMetrics:
+    """2 % and 5 % settling times and overshoot of a step from ``initial_value`` to ``final_value``.
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    response : (N,) y
+    initial_value, final_value : values before and after the step (same unit as y)
+    step_time : time of the step [s]
+    """
+    step = final_value - initial_value
+    after = np.asarray(t) >= step_time
+    return StepResponseMetrics(
+        settling_time(t, response, final_value, step, 0.02, step_time),
+        settling_time(t, response, final_value, step, 0.05, step_time),
+        overshoot(np.asarray(response)[after], initial_value, final_value),
+    )
