@@ -246,3 +246,29 @@ def test_compiled_outputs_equal_the_model_functions(machine):
         assert np.allclose(
             tip_rate[k], kinematics.jacobian(machine, q)[:2] @ qd, rtol=0, atol=1e-12
         )
+
+
+def test_core_derivative_with_contact_equals_reference(machine):
+    from excavsim.model.environment import SpringDamper, Sinusoid
+
+    contact = SpringDamper(
+        (Sinusoid(1000.0, 0.0, 0.0), Sinusoid(1000.0, 1000.0, math.pi / 6)),
+        (Sinusoid(100.0, 0.0, 0.0), Sinusoid(100.0, 100.0, math.pi / 6)),
+    )
+    rng = np.random.default_rng(11)
+    P = plant.compiled_params(machine)
+    E = plant.contact_params(contact)
+    for unilateral in (False, True):
+        if unilateral:
+            contact = SpringDamper(contact.stiffness, contact.damping, unilateral=True)
+            E = plant.contact_params(contact)
+        for _ in range(100):
+            x = _random_state(machine, rng)
+            u = rng.uniform(-10.0, 10.0, 3)
+            t = rng.uniform(0.0, 10.0)
+            xe, xed = rng.normal(5.0, 0.5, 2), rng.normal(0.0, 0.3, 2)
+            ref = plant.derivative(machine, x, u, t, contact, xe, xed)
+            fast = np.zeros(18)
+            _core.derivative(P, E, x, u, t, xe, xed, fast)
+            scale = np.maximum(np.abs(ref), 1e-6)
+            assert np.max(np.abs(fast - ref) / scale) < 1e-11

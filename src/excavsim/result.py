@@ -23,6 +23,7 @@ class StopCause(enum.Enum):
     NON_FINITE = "non-finite state"
     END_STOP = "cylinder at its end stop"
     RELIEF = "pressure above relief"
+    UNREACHABLE = "commanded tip pose out of reach"
 
 
 @dataclass(frozen=True)

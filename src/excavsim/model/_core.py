@@ -28,6 +28,7 @@ END_STOP_LOW = 2
 END_STOP_HIGH = 3
 RELIEF_HEAD = 4
 RELIEF_ROD = 5
+UNREACHABLE = 6  # the controller commanded a tip pose out of reach (closed loop)
 
 # Offsets into the flat machine-parameter array P; per-cylinder quantities take 3 slots.
 GRAVITY = 0
@@ -218,24 +219,15 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
 
 
 @_jit
-def derivative(P, E, x, u, t, xe, xed, dx):
-    """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
+def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed):
+    """Joint accelerations of Eq. (3), D qdd = tau - h - G - J_xy^T F_e, from sines/cosines.
 
-    ``P`` machine parameters, ``E`` contact parameters (flat arrays, offsets above); ``u`` (3,)
-    valve commands [V]; ``xe``, ``xed`` (2,) environment position and velocity [m, m/s] at time
-    ``t``. Allocation-free.
+    ``s_i, co_i`` are sin/cos of the absolute link angles phi_i; ``w`` the joint rates; ``tau`` the
+    joint torques [N m]; the contact (if active in ``E``) acts at the tip. Returns (3 floats).
     """
-    w1, w2, w3 = x[3], x[4], x[5]
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     m1, m2, m3 = P[LINK_MASS], P[LINK_MASS + 1], P[LINK_MASS + 2]
     c1, c2, c3 = P[COM], P[COM + 1], P[COM + 2]
-    # absolute angles phi_i and their sines/cosines (spec section 3)
-    ph1 = x[0]
-    ph2 = x[0] + x[1]
-    ph3 = ph2 + x[2]
-    s1, co1 = math.sin(ph1), math.cos(ph1)
-    s2, co2 = math.sin(ph2), math.cos(ph2)
-    s3, co3 = math.sin(ph3), math.cos(ph3)
     # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
     cq2 = co2 * co1 + s2 * s1
     sq2 = s2 * co1 - co2 * s1
@@ -269,6 +261,69 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     G3 = g * m3 * c3 * co3
     G2 = g * (m2 * c2 + m3 * l2) * co2 + G3
     G1 = g * (m1 * c1 + (m2 + m3) * l1) * co1 + G2
+    # environment (Eq. 24): tau_e = J_xy^T F_e enters with a minus sign
+    if E[C_ACTIVE] != 0.0:
+        j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
+        j12 = -(l2 * s2 + l3 * s3)
+        j13 = -l3 * s3
+        j21 = l1 * co1 + l2 * co2 + l3 * co3
+        j22 = l2 * co2 + l3 * co3
+        j23 = l3 * co3
+        tip_x = j21
+        tip_y = l1 * s1 + l2 * s2 + l3 * s3
+        vx = j11 * w1 + j12 * w2 + j13 * w3
+        vy = j21 * w1 + j22 * w2 + j23 * w3
+        kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
+        ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
+        bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
+        by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
+        fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
+        fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
+        if E[C_UNILATERAL] != 0.0:
+            fx = min(fx, 0.0)
+            fy = min(fy, 0.0)
+        tau1 -= j11 * fx + j21 * fy
+        tau2 -= j12 * fx + j22 * fy
+        tau3 -= j13 * fx + j23 * fy
+    # joint accelerations: solve D qdd = tau - h - G with the symmetric 3x3 adjugate
+    b1 = tau1 - h1 - G1
+    b2 = tau2 - h2 - G2
+    b3 = tau3 - h3 - G3
+    A11 = D22 * D33 - D23 * D23
+    A12 = D13 * D23 - D12 * D33
+    A13 = D12 * D23 - D13 * D22
+    A22 = D11 * D33 - D13 * D13
+    A23 = D12 * D13 - D11 * D23
+    A33 = D11 * D22 - D12 * D12
+    det = D11 * A11 + D12 * A12 + D13 * A13
+    return (
+        (A11 * b1 + A12 * b2 + A13 * b3) / det,
+        (A12 * b1 + A22 * b2 + A23 * b3) / det,
+        (A13 * b1 + A23 * b2 + A33 * b3) / det,
+    )
+
+
+@_jit
+def derivative(P, E, x, u, t, xe, xed, dx):
+    """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
+
+    ``P`` machine parameters, ``E`` contact parameters (flat arrays, offsets above); ``u`` (3,)
+    valve commands [V]; ``xe``, ``xed`` (2,) environment position and velocity [m, m/s] at time
+    ``t``. Allocation-free.
+    """
+    w1, w2, w3 = x[3], x[4], x[5]
+    # absolute angles phi_i and their sines/cosines (spec section 3)
+    ph1 = x[0]
+    ph2 = x[0] + x[1]
+    ph3 = ph2 + x[2]
+    s1, co1 = math.sin(ph1), math.cos(ph1)
+    s2, co2 = math.sin(ph2), math.cos(ph2)
+    s3, co3 = math.sin(ph3), math.cos(ph3)
+    # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
+    cq2 = co2 * co1 + s2 * s1
+    sq2 = s2 * co1 - co2 * s1
+    cq3 = co3 * co2 + s3 * s2
+    sq3 = s3 * co2 - co3 * s2
     # boom and arm triangles: psi = sigma theta + phi expanded, so no further trigonometry
     len_0 = 0.0
     len_1 = 0.0
@@ -354,47 +409,15 @@ def derivative(P, E, x, u, t, xe, xed, dx):
         dx[15 + i] = (
             om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[15 + i]
         )
-    # environment (Eq. 24): tau_e = J_xy^T F_e enters with a minus sign
-    if E[C_ACTIVE] != 0.0:
-        j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
-        j12 = -(l2 * s2 + l3 * s3)
-        j13 = -l3 * s3
-        j21 = l1 * co1 + l2 * co2 + l3 * co3
-        j22 = l2 * co2 + l3 * co3
-        j23 = l3 * co3
-        tip_x = j21
-        tip_y = l1 * s1 + l2 * s2 + l3 * s3
-        vx = j11 * w1 + j12 * w2 + j13 * w3
-        vy = j21 * w1 + j22 * w2 + j23 * w3
-        kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
-        ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
-        bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
-        by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
-        fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
-        fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
-        if E[C_UNILATERAL] != 0.0:
-            fx = min(fx, 0.0)
-            fy = min(fy, 0.0)
-        tau1 -= j11 * fx + j21 * fy
-        tau2 -= j12 * fx + j22 * fy
-        tau3 -= j13 * fx + j23 * fy
-    # joint accelerations: solve D qdd = tau - h - G with the symmetric 3x3 adjugate
-    b1 = tau1 - h1 - G1
-    b2 = tau2 - h2 - G2
-    b3 = tau3 - h3 - G3
-    A11 = D22 * D33 - D23 * D23
-    A12 = D13 * D23 - D12 * D33
-    A13 = D12 * D23 - D13 * D22
-    A22 = D11 * D33 - D13 * D13
-    A23 = D12 * D13 - D11 * D23
-    A33 = D11 * D22 - D12 * D12
-    det = D11 * A11 + D12 * A12 + D13 * A13
+    a1, a2, a3 = rigid_acceleration(
+        P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed
+    )
     dx[0] = w1
     dx[1] = w2
     dx[2] = w3
-    dx[3] = (A11 * b1 + A12 * b2 + A13 * b3) / det
-    dx[4] = (A12 * b1 + A22 * b2 + A23 * b3) / det
-    dx[5] = (A13 * b1 + A23 * b2 + A33 * b3) / det
+    dx[3] = a1
+    dx[4] = a2
+    dx[5] = a3
 
 
 @_jit
@@ -532,3 +555,34 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
         w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
         tip_rate[k, 0] = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
         tip_rate[k, 1] = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
+
+
+@_jit
+def contact_force(P, E, x, t, xe, xed, out):
+    """Contact force (2,) of the tip on the environment at state ``x`` (Eq. 24), into ``out``."""
+    out[0] = 0.0
+    out[1] = 0.0
+    if E[C_ACTIVE] == 0.0:
+        return
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    ph1 = x[0]
+    ph2 = x[0] + x[1]
+    ph3 = ph2 + x[2]
+    s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
+    c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
+    w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
+    tip_x = l1 * c1 + l2 * c2 + l3 * c3
+    tip_y = l1 * s1 + l2 * s2 + l3 * s3
+    vx = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
+    vy = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
+    kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
+    ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
+    bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
+    by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
+    fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
+    fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
+    if E[C_UNILATERAL] != 0.0:
+        fx = min(fx, 0.0)
+        fy = min(fy, 0.0)
+    out[0] = fx
+    out[1] = fy
