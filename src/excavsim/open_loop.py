@@ -85,7 +85,7 @@ def simulate_open_loop(
     params = plant.compiled_params(machine)
     states = np.zeros((n_ticks + 1, plant.STATE_SIZE))
     if backend is plant.Backend.COMPILED:
-        cp = _contact_params(contact)
+        cp = plant.contact_params(contact)
         status, where, ticks, _ = _core.run_open_loop(
             params, cp, x0, u, xe, xed, 0.0, plant_step, n_sub, states
         )
@@ -124,12 +124,6 @@ def _command_table(commands: Commands, t_ticks: np.ndarray) -> np.ndarray:
     if table.shape != (len(t_ticks), 3) or not np.all(np.isfinite(table)):
         raise ValueError("commands: must give three finite values [V] per control period")
     return np.ascontiguousarray(table)
-
-
-def _contact_params(contact) -> _core.ContactParams:
-    if contact is None:
-        return _core.free_space()
-    return contact.core_params()
 
 
 def _run_reference(machine, params, x0, u, xe, contact, h, n_sub, states):

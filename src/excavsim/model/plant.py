@@ -176,6 +176,13 @@ def stop_from_status(
     """Translate a core status code into a :class:`Stop` (``None`` for OK)."""
     if status == _core.OK:
         return None
+    if status == _core.UNREACHABLE:
+        return Stop(
+            time,
+            StopCause.UNREACHABLE,
+            "the controller's tip command",
+            "inverse kinematics has no solution",
+        )
     if status == _core.NON_FINITE:
         return Stop(
             time, StopCause.NON_FINITE, f"state component {where}", "NaN or Inf in the state"
@@ -207,3 +214,13 @@ def holding_state(machine: Machine, q: np.ndarray) -> np.ndarray:
 def holding_command(machine: Machine, x: np.ndarray) -> np.ndarray:
     """Valve command [V] that keeps the spools of state ``x`` where they are (x_v = K_u u)."""
     return x[SPOOL] / machine.valve_gain
+
+
+def contact_params(contact) -> np.ndarray:
+    """The flat contact array of the compiled core for a contact model (None: free space)."""
+    from excavsim.model.environment import FreeSpace
+
+    if contact is None or isinstance(contact, FreeSpace):
+        return _core.free_space()
+    c = contact.coefficients()
+    return _core.contact_params(tuple(c.stiffness), tuple(c.damping), c.unilateral)
