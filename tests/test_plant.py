@@ -272,3 +272,34 @@ def test_core_derivative_with_contact_equals_reference(machine):
             _core.derivative(P, E, x, u, t, xe, xed, fast)
             scale = np.maximum(np.abs(ref), 1e-6)
             assert np.max(np.abs(fast - ref) / scale) < 1e-11
+
+
+@pytest.mark.parametrize("joint", [0, 1, 2])
+def test_small_valve_step_matches_transfer_function(machine, joint):
+    """Nonlinear plant vs python-control's response of G(s) (Eqs. 11-14) for a 0.3-V step.
+
+    Operating point: the task's first pose at rest with the spec 4.6 extension pressures, on a
+    machine without leakage and Coulomb friction: the linear model has neither (leakage makes the
+    null-spool state a non-equilibrium; the smoothed Coulomb term is a 3e5 N s/m damper at rest
+    that G(s) leaves out). Tolerance 5 % of the peak response over 1 s: G(s) holds the other
+    joints still (they are held by oil columns, not locked: ~4 % on the boom, whose reaction the
+    arm's inertia couples into) and freezes r, V1, V2 and K_q over a 9-18 mm stroke (1-3 %).
+    """
+    from excavsim.model import hydraulics
+
+    m = machine.replace(leakage=[0.0] * 3, coulomb_friction=[0.0] * 3)
+    p1, p2 = hydraulics.holding_pressures_for_pose(m, Q_TASK, "extend")
+    x0 = plant.pack_state(Q_TASK, np.zeros(3), p1, p2)
+    du = 0.3
+    u = np.zeros((250, 3))
+    u[:, joint] = du
+    r = simulate_open_loop(m, u, 1.0, initial_state=x0)
+    name = ("boom", "arm", "bucket")[joint]
+    response = r[f"stroke_{name}"] - r[f"stroke_{name}"][0]
+    import control
+
+    linear = control.forced_response(
+        hydraulics.transfer_function(m, joint, Q_TASK, "extend"), r.t, np.full_like(r.t, du)
+    ).outputs
+    assert np.max(np.abs(response - linear)) <= 0.05 * np.max(np.abs(linear))
+    assert response[-1] > 0.005  # it moved several millimetres
