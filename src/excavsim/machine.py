@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -21,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.units import UNITS, to_si
+from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
 
 JOINTS = ("boom", "arm", "bucket")
 
@@ -230,14 +229,7 @@ class Machine:
         Raises :class:`MachineError` with one line naming the field for any invalid content.
         """
         path = _resolve(name_or_path)
-        try:
-            with open(path, "rb") as f:
-                data = tomllib.load(f)
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise MachineError(
-                f"machine file {path}: not valid TOML (UTF-8 text): {first_line}"
-            ) from None
+        _, data = load_toml(path, MachineError, "machine")
         return cls.from_dict(data, origin=str(path))
 
     @classmethod
@@ -452,29 +444,11 @@ def _resolve(name_or_path: str | Path) -> Path:
     return Path(str(candidate))
 
 
-class _Reader:
-    """Reads ``{value, unit, source}`` entries, converts to SI and remembers each source."""
+class _Reader(Reader):
+    """Machine-file reader: every value needs its source; (kind, positive) per key."""
 
     def __init__(self, origin: str):
-        self.origin = origin
-        self.sources: dict[str, str] = {}
-
-    def fail(self, where: str, message: str) -> MachineError:
-        return MachineError(f"{self.origin}: {where}: {message}")
-
-    def check_keys(self, table: Mapping[str, Any], where: str, allowed: set[str]) -> None:
-        for key in table:
-            if key not in allowed:
-                name = f"{where}.{key}" if where else key
-                raise self.fail(name, f"unknown key; allowed: {', '.join(sorted(allowed))}")
-
-    def section(self, data: Mapping[str, Any], name: str, prefix: str = "") -> Mapping[str, Any]:
-        if name not in data:
-            raise self.fail(prefix + name, f"missing section; add a [{prefix}{name}] table")
-        section = data[name]
-        if not isinstance(section, Mapping):
-            raise self.fail(prefix + name, f"must be a table [{prefix}{name}], got {section!r}")
-        return section
+        super().__init__(origin, MachineError, source_required=True)
 
     def table(
         self,
@@ -489,46 +463,11 @@ class _Reader:
         self.check_keys(section, where, set(keys) | ({"linkage"} if with_linkage else set()))
         out = {}
         for key, (kind, positive) in keys.items():
-            out[key] = self.quantity(section, f"{where}.{key}", key, kind, positive)
+            if positive:
+                rule = POSITIVE
+            elif kind in ("leakage", "damping", "force"):
+                rule = NON_NEGATIVE
+            else:
+                rule = ANY
+            out[key] = self.quantity(section, f"{where}.{key}", key, kind, rule)
         return out
-
-    def quantity(
-        self, section: Mapping[str, Any], where: str, key: str, kind: str, positive: bool
-    ) -> float:
-        if key not in section:
-            raise self.fail(
-                where,
-                f'missing; give {{ value = ..., unit = "...", source = "..." }} with unit one of '
-                f"{', '.join(UNITS[kind])}",
-            )
-        entry = section[key]
-        if not isinstance(entry, Mapping):
-            raise self.fail(where, 'must be a table { value = ..., unit = "...", source = "..." }')
-        extra = set(entry) - {"value", "unit", "source"}
-        if extra:
-            raise self.fail(
-                where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source"
-            )
-        expected = {
-            "value": "a number",
-            "unit": f"one of {', '.join(UNITS[kind])}",
-            "source": "a text: the paper's table or the assumption and its reason",
-        }
-        for part in ("value", "unit", "source"):
-            if part not in entry:
-                raise self.fail(where, f"missing {part}; give {part} = {expected[part]}")
-        value, unit, source = entry["value"], entry["unit"], entry["source"]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, f"value must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise self.fail(where, f"value must be finite, got {value!r}")
-        try:
-            si = to_si(kind, float(value), str(unit))
-        except KeyError as exc:
-            raise self.fail(where, exc.args[0]) from None
-        if positive and not si > 0.0:
-            raise self.fail(where, f"must be positive (> 0), got {value!r} {unit}")
-        if not positive and kind in ("leakage", "damping", "force") and si < 0.0:
-            raise self.fail(where, f"must not be negative (>= 0), got {value!r} {unit}")
-        self.sources[where] = str(source)
-        return si

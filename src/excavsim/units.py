@@ -28,6 +28,13 @@ UNITS: dict[str, dict[str, float]] = {
     "per_voltage": {"1/V": 1.0},
     "time": {"s": 1.0, "ms": 1e-3},
     "dimensionless": {"-": 1.0},
+    # controller gains and constants (scenario files)
+    "gain_v_per_m": {"V/m": 1.0, "V/mm": 1e3},  # stroke servo K_p
+    "gain_v_per_m_s": {"V/(m*s)": 1.0, "V/(mm*s)": 1e3},  # stroke servo K_i
+    "time_squared": {"s^2": 1.0},  # stroke servo K_ff
+    "speed_squared": {"m^2/s^2": 1.0, "(m/s)^2": 1.0},  # NPI leak constant a
+    "per_second": {"1/s": 1.0},  # orientation PD K_D
+    "per_second_squared": {"1/s^2": 1.0},  # orientation PD K_P
 }
 
 

@@ -1,0 +1,724 @@
+"""The compiled closed loop: the controller tick of :mod:`excavsim.control.cascade` in numba,
+driving the compiled plant core, with no Python per step.
+
+Same algorithm, same order of operations as the readable reference (``cascade.step`` in
+``simulate.run_reference``); ``tests/test_closed_loop.py`` holds the two equal. Controller
+parameters travel as one flat float64 array ``C`` and the controller memory as one flat array ``S``
+(offsets below), for the same reason as the plant core's ``P``: no reference counting, no
+allocation in the loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from excavsim.control import cascade
+from excavsim.model import _core
+from excavsim.model._core import (
+    AREA_HEAD,
+    AREA_ROD,
+    LENGTH_MIN,
+    LINK_LENGTH,
+    P_LIN,
+    P_SUPPLY,
+    P_TANK,
+    TRI_A,
+    TRI_B,
+    TRI_COS_PHI,
+    TRI_SIGMA,
+    TRI_SIN_PHI,
+    VALVE_COEFF,
+    VALVE_GAIN,
+)
+
+# Controller parameter offsets (C)
+ARCH = 0  # 1.0 paper (Mode B), 0.0 hydraulic (Mode A)
+CARTESIAN = 1  # 0.0: stroke-reference mode
+PERIOD = 2
+PLANT_STEP = 3
+N_SUB = 4
+IMP_M = 5  # 2
+IMP_B = 7  # 2
+IMP_ETA = 9  # 2
+FORCE_D = 11  # 2
+KP = 13  # 3
+KI = 16  # 3
+KFF = 19  # 3
+LEAK = 22  # 3
+U_MAX = 25
+WEIGHTS = 26  # 2
+ORI_KP = 28
+ORI_KD = 29
+DT_MODEL = 30  # 9, row-major
+FF_ON = 39
+DT_FF = 40  # 9
+N_CTRL = 49
+
+# Controller memory offsets (S)
+S_XC = 0  # 2, admittance X_c (Mode A)
+S_VC = 2  # 2
+S_W = 4  # 2
+S_MQ = 6  # 3 reference model (Mode B)
+S_MQD = 9  # 3
+S_MT_Q1 = 12  # 3 model TDE: theta_{k-1}
+S_MT_Q2 = 15  # 3 theta_{k-2}
+S_MT_TAU = 18  # 3 tau_{k-1}
+S_MT_TAUE = 21  # 3 tau_e,{k-1}
+S_FF_Q1 = 24  # 3 feed-forward TDE
+S_FF_Q2 = 27
+S_FF_TAU = 30
+S_FF_TAUE = 33
+S_INT = 36  # 3 servo integral
+S_EPREV = 39  # 3
+S_PRIMED = 42
+S_TAU_MEAS = 43  # 3 measured cylinder torque of the previous tick
+N_STATE = 46
+
+N_OUT = 24  # len(simulate.OUTPUT_COLUMNS), checked in run()
+
+
+def pack_controller(params: cascade.CascadeParams, n_sub: int) -> np.ndarray:
+    """Flatten the controller parameters for the compiled loop."""
+    C = np.zeros(N_CTRL)
+    C[ARCH] = 1.0 if params.architecture is cascade.Architecture.PAPER else 0.0
+    C[CARTESIAN] = 1.0 if params.cartesian else 0.0
+    C[PERIOD] = params.period
+    C[PLANT_STEP] = params.plant_step
+    C[N_SUB] = n_sub
+    C[IMP_M : IMP_M + 2] = params.impedance.mass
+    C[IMP_B : IMP_B + 2] = params.impedance.damping
+    C[IMP_ETA : IMP_ETA + 2] = params.impedance.adaptation_gain
+    C[FORCE_D : FORCE_D + 2] = params.desired_force
+    C[KP : KP + 3] = params.servo.proportional_gain
+    C[KI : KI + 3] = params.servo.integral_gain
+    C[KFF : KFF + 3] = params.servo.feedforward_gain
+    C[LEAK : LEAK + 3] = params.servo.leak_constant
+    C[U_MAX] = params.servo.max_command
+    C[WEIGHTS : WEIGHTS + 2] = params.contour_weights
+    C[ORI_KP] = params.orientation_kp
+    C[ORI_KD] = params.orientation_kd
+    C[DT_MODEL : DT_MODEL + 9] = np.asarray(params.model_tde.inertia_estimate).reshape(9)
+    if params.feedforward_tde is not None:
+        C[FF_ON] = 1.0
+        C[DT_FF : DT_FF + 9] = np.asarray(params.feedforward_tde.inertia_estimate).reshape(9)
+    return C
+
+
+def initial_memory(state: cascade.CascadeState) -> np.ndarray:
+    """Flatten the reference controller's initial state (cascade.init) into S."""
+    S = np.zeros(N_STATE)
+    S[S_XC : S_XC + 2] = state.impedance.position
+    S[S_VC : S_VC + 2] = state.impedance.velocity
+    S[S_W : S_W + 2] = state.impedance.adaptive_offset
+    S[S_MQ : S_MQ + 3] = state.model_q
+    S[S_MQD : S_MQD + 3] = state.model_qd
+    mt = state.model_tde
+    S[S_MT_Q1 : S_MT_Q1 + 3] = mt.joint_angle_prev
+    S[S_MT_Q2 : S_MT_Q2 + 3] = mt.joint_angle_prev2
+    S[S_MT_TAU : S_MT_TAU + 3] = mt.torque_prev
+    S[S_MT_TAUE : S_MT_TAUE + 3] = mt.external_torque_prev
+    if state.feedforward_tde is not None:
+        ff = state.feedforward_tde
+        S[S_FF_Q1 : S_FF_Q1 + 3] = ff.joint_angle_prev
+        S[S_FF_Q2 : S_FF_Q2 + 3] = ff.joint_angle_prev2
+        S[S_FF_TAU : S_FF_TAU + 3] = ff.torque_prev
+        S[S_FF_TAUE : S_FF_TAUE + 3] = ff.external_torque_prev
+    S[S_INT : S_INT + 3] = state.servo.integral
+    S[S_EPREV : S_EPREV + 3] = state.servo.previous_error
+    S[S_PRIMED] = 1.0 if state.servo.primed else 0.0
+    S[S_TAU_MEAS : S_TAU_MEAS + 3] = state.torque_prev
+    return S
+
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+
+# ----------------------------------------------------------------------------- kinematics
+@_jit
+def forward(P, q, out):
+    """Tip pose (x, y, gamma) into out (3,) (Eq. 2)."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    p1 = q[0]
+    p2 = q[0] + q[1]
+    p3 = p2 + q[2]
+    out[0] = l1 * math.cos(p1) + l2 * math.cos(p2) + l3 * math.cos(p3)
+    out[1] = l1 * math.sin(p1) + l2 * math.sin(p2) + l3 * math.sin(p3)
+    out[2] = p3
+
+
+@_jit
+def jacobian(P, q, J):
+    """Tip Jacobian (3, 3) of (x, y, gamma) into J (spec section 3)."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    p1 = q[0]
+    p2 = q[0] + q[1]
+    p3 = p2 + q[2]
+    s1, s2, s3 = l1 * math.sin(p1), l2 * math.sin(p2), l3 * math.sin(p3)
+    c1, c2, c3 = l1 * math.cos(p1), l2 * math.cos(p2), l3 * math.cos(p3)
+    J[0, 0] = -(s1 + s2 + s3)
+    J[0, 1] = -(s2 + s3)
+    J[0, 2] = -s3
+    J[1, 0] = c1 + c2 + c3
+    J[1, 1] = c2 + c3
+    J[1, 2] = c3
+    J[2, 0] = 1.0
+    J[2, 1] = 1.0
+    J[2, 2] = 1.0
+
+
+@_jit
+def jacobian_dot(P, q, qd, Jd):
+    """Time derivative of the Jacobian along qd into Jd (3, 3)."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    p1 = q[0]
+    p2 = q[0] + q[1]
+    p3 = p2 + q[2]
+    w1 = qd[0]
+    w2 = qd[0] + qd[1]
+    w3 = w2 + qd[2]
+    c1, c2, c3 = l1 * math.cos(p1) * w1, l2 * math.cos(p2) * w2, l3 * math.cos(p3) * w3
+    s1, s2, s3 = l1 * math.sin(p1) * w1, l2 * math.sin(p2) * w2, l3 * math.sin(p3) * w3
+    Jd[0, 0] = -(c1 + c2 + c3)
+    Jd[0, 1] = -(c2 + c3)
+    Jd[0, 2] = -c3
+    Jd[1, 0] = -(s1 + s2 + s3)
+    Jd[1, 1] = -(s2 + s3)
+    Jd[1, 2] = -s3
+    Jd[2, 0] = 0.0
+    Jd[2, 1] = 0.0
+    Jd[2, 2] = 0.0
+
+
+@_jit
+def solve3(A, b, out):
+    """Solve the 3x3 system A out = b by Cramer's rule (J is far from singular on the task)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    out[0] = (
+        b[0] * c00
+        + A[0, 1] * (A[1, 2] * b[2] - b[1] * A[2, 2])
+        + A[0, 2] * (b[1] * A[2, 1] - A[1, 1] * b[2])
+    ) / det
+    out[1] = (
+        A[0, 0] * (b[1] * A[2, 2] - A[1, 2] * b[2])
+        + b[0] * c01
+        + A[0, 2] * (A[1, 0] * b[2] - b[1] * A[2, 0])
+    ) / det
+    out[2] = (
+        A[0, 0] * (A[1, 1] * b[2] - b[1] * A[2, 1])
+        + A[0, 1] * (b[1] * A[2, 0] - A[1, 0] * b[2])
+        + b[0] * c02
+    ) / det
+
+
+@_jit
+def inverse(P, x, y, gamma, out):
+    """Elbow-up inverse kinematics (spec section 3) into out (3,); False when out of reach."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    xw = x - l3 * math.cos(gamma)
+    yw = y - l3 * math.sin(gamma)
+    c2 = (xw * xw + yw * yw - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    if c2 > 1.0 or c2 < -1.0:
+        out[:] = np.nan
+        return False
+    t2 = -math.acos(c2)
+    t1 = math.atan2(yw, xw) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    t1 = (t1 + math.pi) % (2.0 * math.pi) - math.pi
+    t3 = gamma - t1 - t2
+    t3 = (t3 + math.pi) % (2.0 * math.pi) - math.pi
+    out[0] = t1
+    out[1] = t2
+    out[2] = t3
+    return True
+
+
+# ----------------------------------------------------------------------------- linkage
+@_jit
+def moment_arm_derivative(P, q, out):
+    """dr/dtheta (3,) [m/rad^2]: analytic for the triangles, central difference for the bucket."""
+    ph2 = q[0] + q[1]
+    s1, co1 = math.sin(q[0]), math.cos(q[0])
+    s2, co2 = math.sin(ph2), math.cos(ph2)
+    for i in range(2):
+        a = P[TRI_A + i]
+        b = P[TRI_B + i]
+        sig = P[TRI_SIGMA + i]
+        if i == 0:
+            ct, st = co1, s1
+        else:
+            ct, st = co2 * co1 + s2 * s1, s2 * co1 - co2 * s1
+        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
+        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
+        ln = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
+        r = sig * a * b * sin_psi / ln
+        out[i] = (a * b * cos_psi - r * r) / ln
+    h = 1e-6  # same step as linkage.moment_arm_derivative
+    _, r_plus = _core.bucket_length_and_arm(P, math.cos(q[2] + h), math.sin(q[2] + h))
+    _, r_minus = _core.bucket_length_and_arm(P, math.cos(q[2] - h), math.sin(q[2] - h))
+    out[2] = (r_plus - r_minus) / (2.0 * h)
+
+
+# ----------------------------------------------------------------------------- controller pieces
+@_jit
+def _model_force(P, E, t, q, qd, xe, xed, out, x):
+    """Contact force at the reference model's tip; ``x`` (>= 6,) is scratch."""
+    for i in range(3):
+        x[i] = q[i]
+        x[3 + i] = qd[i]
+    _core.contact_force(P, E, x, t, xe, xed, out)
+
+
+@_jit
+def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
+    """RK4 of the rigid-body reference model over one period with the torque held (Eq. 3).
+
+    ``work`` is a (7, 6) scratch buffer.
+    """
+    h = C[PLANT_STEP]
+    n = int(C[N_SUB])
+    x = work[4]
+    for i in range(3):
+        x[i] = q[i]
+        x[3 + i] = qd[i]
+    k = work[0:4]
+    tmp = work[5]
+    xe = work[6, 0:2]
+    for j in range(n):
+        t = t0 + j * h
+        for stage in range(4):
+            if stage == 0:
+                ts, c = t, 0.0
+                for i in range(6):
+                    tmp[i] = x[i]
+            else:
+                c = 0.5 if stage < 3 else 1.0
+                ts = t + c * h
+                for i in range(6):
+                    tmp[i] = x[i] + c * h * k[stage - 1, i]
+            for i in range(2):
+                xe[i] = xe0[i] + xed[i] * (ts - t0)
+            p1 = tmp[0]
+            p2 = tmp[0] + tmp[1]
+            p3 = p2 + tmp[2]
+            a1, a2, a3 = _core.rigid_acceleration(
+                P,
+                E,
+                math.sin(p1),
+                math.cos(p1),
+                math.sin(p2),
+                math.cos(p2),
+                math.sin(p3),
+                math.cos(p3),
+                tmp[3],
+                tmp[4],
+                tmp[5],
+                torque[0],
+                torque[1],
+                torque[2],
+                ts,
+                xe,
+                xed,
+            )
+            k[stage, 0] = tmp[3]
+            k[stage, 1] = tmp[4]
+            k[stage, 2] = tmp[5]
+            k[stage, 3] = a1
+            k[stage, 4] = a2
+            k[stage, 5] = a3
+        for i in range(6):
+            x[i] += h / 6.0 * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    for i in range(3):
+        q[i] = x[i]
+        qd[i] = x[3 + i]
+
+
+@_jit
+def _tde(C, S, dt_off, q1_off, q2_off, tau_off, taue_off, q, u_acc, tau_e, tau_prev, out, acc):
+    """Eqs. (4), (22) [C]: tau = D~ U + H^ + tau_e, H^ = tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1}."""
+    delta = C[PERIOD]
+    for i in range(3):
+        acc[i] = (q[i] - 2.0 * S[q1_off + i] + S[q2_off + i]) / (delta * delta)
+    for i in range(3):
+        dacc = 0.0
+        du = 0.0
+        for j in range(3):
+            dacc += C[dt_off + 3 * i + j] * acc[j]
+            du += C[dt_off + 3 * i + j] * u_acc[j]
+        disturbance = tau_prev[i] - S[taue_off + i] - dacc
+        out[i] = du + disturbance + tau_e[i]
+    for i in range(3):
+        S[q2_off + i] = S[q1_off + i]
+        S[q1_off + i] = q[i]
+        S[tau_off + i] = out[i]
+        S[taue_off + i] = tau_e[i]
+
+
+@_jit
+def _valve_feedforward(P, force, rate, out):
+    """cascade.valve_feedforward: command for a stroke rate against a load (spec 4.6)."""
+    ps, pt, floor = P[P_SUPPLY], P[P_TANK], P[P_LIN]
+    for i in range(3):
+        a1, a2 = P[AREA_HEAD + i], P[AREA_ROD + i]
+        alpha = a2 / a1
+        gain = P[VALVE_COEFF + i] * P[VALVE_GAIN + i]
+        if rate[i] >= 0.0:
+            p1 = (force[i] + a2 * pt + a2 * alpha**2 * ps) / (a1 + a2 * alpha**2)
+            out[i] = a1 * rate[i] / (gain * math.sqrt(max(ps - p1, floor)))
+        else:
+            p2 = (a1 * pt + a1 * ps / alpha**2 - force[i]) / (a2 + a1 / alpha**2)
+            out[i] = a2 * rate[i] / (gain * math.sqrt(max(ps - p2, floor)))
+
+
+@_jit
+def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
+    """Eq. (15) written in full (spec section 5), with anti-windup and saturation."""
+    delta = C[PERIOD]
+    u_max = C[U_MAX]
+    primed = S[S_PRIMED] != 0.0
+    for i in range(3):
+        e = stroke_ref[i] - stroke[i]
+        rate = (e - S[S_EPREV + i]) / delta if primed else 0.0
+        leak = 1.0 / (1.0 + rate * rate / C[LEAK + i])
+        candidate = (S[S_INT + i] + e * delta + C[KFF + i] * stroke_acc[i] * delta) * leak
+        u_c = C[KP + i] * e + C[KI + i] * candidate + feedforward[i]
+        hold = abs(u_c) > u_max and np.sign(e) == np.sign(u_c)
+        if not hold:
+            S[S_INT + i] = candidate
+        v = C[KP + i] * e + C[KI + i] * S[S_INT + i] + feedforward[i]
+        u[i] = min(max(v, -u_max), u_max)
+        S[S_EPREV + i] = e
+    S[S_PRIMED] = 1.0
+
+
+@_jit
+def controller_step(
+    P,
+    E,
+    C,
+    S,
+    t,
+    x,
+    force,
+    ref_pos,
+    ref_vel,
+    ref_acc,
+    orientation,
+    c_x,
+    c_y,
+    env_pos,
+    env_vel,
+    stroke_ref_in,
+    out,
+    W,
+    J,
+    Jd,
+    MW,
+):
+    """One control tick (cascade.step) on the flat memory S; writes the outputs row ``out``.
+
+    ``W`` (32, 3), ``J``, ``Jd`` (3, 3) and ``MW`` (7, 6) are scratch buffers allocated once per
+    run. Returns False when the commanded tip is out of reach (the run then stops as non-finite).
+    """
+    q = x[0:3]
+    length = W[0]
+    arm = W[1]
+    _core.cylinder_geometry(P, q, length, arm)
+    stroke = W[2]
+    for i in range(3):
+        stroke[i] = length[i] - P[LENGTH_MIN + i]
+    torque_now = W[3]
+    for i in range(3):
+        torque_now[i] = arm[i] * (x[6 + i] * P[AREA_HEAD + i] - x[9 + i] * P[AREA_ROD + i])
+    u = W[4]
+    zero3 = W[5]
+    zero3[:] = 0.0
+    for j in range(out.shape[0]):
+        out[j] = np.nan
+    if C[CARTESIAN] == 0.0:
+        _servo(C, S, stroke_ref_in, stroke, zero3, zero3, u)
+        for i in range(3):
+            out[i] = u[i]
+            out[3 + i] = stroke_ref_in[i]
+            out[6 + i] = 0.0
+            out[9 + i] = 0.0
+        out[22] = force[0]
+        out[23] = force[1]
+        for i in range(3):
+            S[S_TAU_MEAS + i] = torque_now[i]
+        return True
+
+    q_c = W[6]
+    qd_c = W[7]
+    u_acc = W[8]
+    tip_c = W[9, 0:2]
+    v = W[10]
+    rhs = W[11]
+    delta = C[PERIOD]
+    model_force = W[12, 0:2]
+    model_force[:] = np.nan
+    if C[ARCH] == 0.0:
+        # Mode A: admittance (Eqs. 20-21 [C]) with the measured force
+        for a in range(2):
+            ferr = C[FORCE_D + a] - force[a]
+            rate_err = ref_vel[a] - S[S_VC + a]
+            acc = ref_acc[a] + (C[IMP_B + a] * (rate_err + S[S_W + a]) + ferr) / C[IMP_M + a]
+            S[S_W + a] = S[S_W + a] + C[IMP_ETA + a] * ferr / C[IMP_B + a]
+            S[S_VC + a] = S[S_VC + a] + acc * delta
+            S[S_XC + a] = S[S_XC + a] + S[S_VC + a] * delta
+            v[a] = acc
+        v[2] = 0.0
+        if not inverse(P, S[S_XC], S[S_XC + 1], orientation, q_c):
+            return False
+        jacobian(P, q_c, J)
+        rhs[0] = S[S_VC]
+        rhs[1] = S[S_VC + 1]
+        rhs[2] = 0.0
+        solve3(J, rhs, qd_c)
+        jacobian_dot(P, q_c, qd_c, Jd)
+        for i in range(3):
+            rhs[i] = v[i] - (Jd[i, 0] * qd_c[0] + Jd[i, 1] * qd_c[1] + Jd[i, 2] * qd_c[2])
+        solve3(J, rhs, u_acc)  # Eq. (23)
+        tip_c[0] = S[S_XC]
+        tip_c[1] = S[S_XC + 1]
+    else:
+        # Mode B: TDE impedance on the rigid-body reference model (Eqs. 4, 20-23)
+        mq = W[13]
+        mqd = W[14]
+        for i in range(3):
+            mq[i] = S[S_MQ + i]
+            mqd[i] = S[S_MQD + i]
+        jacobian(P, mq, J)
+        tip = W[15]
+        forward(P, mq, tip)
+        tip_rate = W[16]
+        for i in range(3):
+            tip_rate[i] = J[i, 0] * mqd[0] + J[i, 1] * mqd[1] + J[i, 2] * mqd[2]
+        _model_force(P, E, t, mq, mqd, env_pos, env_vel, model_force, MW[5])
+        for a in range(2):
+            ferr = C[FORCE_D + a] - model_force[a]
+            rate_err = ref_vel[a] - tip_rate[a]
+            v[a] = ref_acc[a] + (C[IMP_B + a] * (rate_err + S[S_W + a]) + ferr) / C[IMP_M + a]
+            S[S_W + a] = S[S_W + a] + C[IMP_ETA + a] * ferr / C[IMP_B + a]
+        v[2] = 0.0 + C[ORI_KD] * (-tip_rate[2]) + C[ORI_KP] * (orientation - tip[2])
+        jacobian_dot(P, mq, mqd, Jd)
+        for i in range(3):
+            rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
+        solve3(J, rhs, u_acc)  # Eq. (23)
+        tau_e = W[17]
+        for i in range(3):
+            tau_e[i] = J[0, i] * model_force[0] + J[1, i] * model_force[1]
+        torque = W[18]
+        tau_prev = W[19]
+        for i in range(3):
+            tau_prev[i] = S[S_MT_TAU + i]
+        _tde(
+            C,
+            S,
+            DT_MODEL,
+            S_MT_Q1,
+            S_MT_Q2,
+            S_MT_TAU,
+            S_MT_TAUE,
+            mq,
+            u_acc,
+            tau_e,
+            tau_prev,
+            torque,
+            W[20],
+        )
+        _advance_model(P, E, C, t, mq, mqd, torque, env_pos, env_vel, MW)
+        for i in range(3):
+            S[S_MQ + i] = mq[i]
+            S[S_MQD + i] = mqd[i]
+            q_c[i] = mq[i]
+            qd_c[i] = mqd[i]
+        tip2 = W[15]
+        forward(P, mq, tip2)
+        tip_c[0] = tip2[0]
+        tip_c[1] = tip2[1]
+
+    # contour compensation (Eqs. 16-18 [C]) against the commanded path
+    tip_now = W[15]
+    forward(P, q, tip_now)
+    eps = -c_x * (tip_c[0] - tip_now[0]) + c_y * (tip_c[1] - tip_now[1])
+    jacobian(P, q, J)
+    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+    r0 = -C[WEIGHTS] * c_x * eps
+    r1 = C[WEIGHTS + 1] * c_y * eps
+    joint_ref = W[21]
+    joint_ref[0] = q_c[0] + (J[1, 1] * r0 - J[0, 1] * r1) / det
+    joint_ref[1] = q_c[1] + (-J[1, 0] * r0 + J[0, 0] * r1) / det
+    joint_ref[2] = q_c[2]
+    # stroke references
+    _core.cylinder_geometry(P, joint_ref, length, arm)
+    stroke_ref = W[22]
+    for i in range(3):
+        stroke_ref[i] = length[i] - P[LENGTH_MIN + i]
+    arm_c = W[23]
+    _core.cylinder_geometry(P, q_c, length, arm_c)
+    dr = W[24]
+    moment_arm_derivative(P, q_c, dr)
+    stroke_rate = W[25]
+    stroke_acc = W[26]
+    for i in range(3):
+        stroke_rate[i] = arm_c[i] * qd_c[i]
+        stroke_acc[i] = arm_c[i] * u_acc[i] + dr[i] * qd_c[i] * qd_c[i]
+    feedforward = W[27]
+    feedforward[:] = 0.0
+    if C[FF_ON] != 0.0:
+        jacobian(P, q, J)
+        tau_e = W[17]
+        for i in range(3):
+            tau_e[i] = J[0, i] * force[0] + J[1, i] * force[1]
+        torque = W[18]
+        tau_prev = W[19]
+        for i in range(3):
+            tau_prev[i] = S[S_TAU_MEAS + i]
+        _tde(
+            C,
+            S,
+            DT_FF,
+            S_FF_Q1,
+            S_FF_Q2,
+            S_FF_TAU,
+            S_FF_TAUE,
+            q,
+            u_acc,
+            tau_e,
+            tau_prev,
+            torque,
+            W[20],
+        )
+        cyl_force = W[28]
+        _core.cylinder_geometry(P, q, length, arm)
+        for i in range(3):
+            cyl_force[i] = torque[i] / arm[i]
+        _valve_feedforward(P, cyl_force, stroke_rate, feedforward)
+    _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u)
+    for i in range(3):
+        S[S_TAU_MEAS + i] = torque_now[i]
+        out[i] = u[i]
+        out[3 + i] = stroke_ref[i]
+        out[6 + i] = stroke_rate[i]
+        out[9 + i] = stroke_acc[i]
+        out[12 + i] = joint_ref[i]
+    out[15] = tip_c[0]
+    out[16] = tip_c[1]
+    out[17] = eps
+    out[18] = S[S_W]
+    out[19] = S[S_W + 1]
+    out[20] = model_force[0]
+    out[21] = model_force[1]
+    out[22] = force[0]
+    out[23] = force[1]
+    return True
+
+
+@_jit
+def run_closed_loop(
+    P,
+    E,
+    C,
+    S,
+    x0,
+    t,
+    ref_pos,
+    ref_vel,
+    ref_acc,
+    orientation,
+    direction,
+    env_pos,
+    env_vel,
+    stroke_ref,
+    states,
+    outputs,
+):
+    """The whole closed loop; returns (status, index, ticks done). See simulate.run_reference."""
+    n = t.shape[0]
+    x = x0.copy()
+    states[0, :] = x
+    work = np.zeros((6, _core.STATE_SIZE))
+    force = np.zeros(2)
+    W = np.zeros((32, 3))
+    J = np.zeros((3, 3))
+    Jd = np.zeros((3, 3))
+    MW = np.zeros((7, 6))
+    h = C[PLANT_STEP]
+    n_sub = int(C[N_SUB])
+    for k in range(n):
+        _core.contact_force(P, E, x, t[k], env_pos[k], env_vel[k], force)
+        ok = controller_step(
+            P,
+            E,
+            C,
+            S,
+            t[k],
+            x,
+            force,
+            ref_pos[k],
+            ref_vel[k],
+            ref_acc[k],
+            orientation,
+            direction[k, 0],
+            direction[k, 1],
+            env_pos[k],
+            env_vel[k],
+            stroke_ref[k],
+            outputs[k],
+            W,
+            J,
+            Jd,
+            MW,
+        )
+        if not ok:
+            states[k + 1, :] = x
+            return _core.UNREACHABLE, -1, k + 1
+        status, where, _ = _core.rk4_advance(
+            P, E, x, outputs[k, 0:3], t[k], h, n_sub, env_pos[k], env_vel[k], work
+        )
+        states[k + 1, :] = x
+        if status != _core.OK:
+            return status, where, k + 1
+    return _core.OK, -1, n
+
+
+def run(setup):
+    """Run a :class:`excavsim.simulate.Setup` with the compiled loop; same returns as run_reference."""
+    from excavsim.model import plant
+
+    params = setup.params
+    x0 = setup.x0
+    state = cascade.init(params, x0[plant.THETA], setup.u0, x0[plant.P_HEAD], x0[plant.P_ROD])
+    C = pack_controller(params, setup.n_sub)
+    S = initial_memory(state)
+    n = len(setup.t)
+    from excavsim.simulate import OUTPUT_COLUMNS
+
+    assert len(OUTPUT_COLUMNS) == N_OUT
+    states = np.zeros((n + 1, plant.STATE_SIZE))
+    outputs = np.full((n, N_OUT), np.nan)
+    f = np.ascontiguousarray
+    status, where, ticks = run_closed_loop(
+        plant.compiled_params(params.machine),
+        f(setup.contact_params),
+        C,
+        S,
+        f(x0),
+        f(setup.t),
+        f(setup.ref_position),
+        f(setup.ref_velocity),
+        f(setup.ref_acceleration),
+        float(setup.orientation) if setup.params.cartesian else 0.0,
+        f(setup.direction),
+        f(setup.env_position),
+        f(setup.env_velocity),
+        f(np.nan_to_num(setup.stroke_ref)),
+        states,
+        outputs,
+    )
+    return states[: ticks + 1], outputs[:ticks], status, where, ticks

@@ -1,0 +1,167 @@
+"""Reading ``{ value = ..., unit = "...", source = "..." }`` data files: the part machine and
+scenario files share.
+
+A :class:`Reader` walks a parsed TOML dict, converts each quantity to SI once (:func:`units.to_si`)
+and raises the caller's error class with one line ``"<origin>: <dotted key>: <what is allowed>"``.
+It remembers every ``source`` it reads, keyed by the dotted key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from excavsim.units import UNITS, to_si
+
+# Sign rules of a quantity: "+" strictly positive, "0+" not negative, "" any finite value.
+POSITIVE, NON_NEGATIVE, ANY = "+", "0+", ""
+
+
+def load_toml(path: Path, error: type[ValueError], what: str) -> tuple[str, dict[str, Any]]:
+    """Text and parsed content of a TOML file; a one-line ``error`` if it is not valid TOML."""
+    try:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+        return text, tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise error(f"{what} file {path}: not valid TOML (UTF-8 text): {first_line}") from None
+
+
+class Reader:
+    """Reads quantities of one file, converts them to SI and remembers each source.
+
+    Parameters
+    ----------
+    origin : prefix of every message (usually the file's path)
+    error : the exception class raised (``MachineError``, ``ScenarioError``)
+    source_required : whether every quantity must carry ``source = "..."``
+    """
+
+    def __init__(self, origin: str, error: type[ValueError], source_required: bool = True):
+        self.origin = origin
+        self.error = error
+        self.source_required = source_required
+        self.sources: dict[str, str] = {}
+
+    @property
+    def template(self) -> str:
+        """How a quantity is written, for messages."""
+        if self.source_required:
+            return '{ value = ..., unit = "...", source = "..." }'
+        return '{ value = ..., unit = "..." }'
+
+    def fail(self, where: str, message: str) -> ValueError:
+        return self.error(f"{self.origin}: {where}: {message}")
+
+    def check_keys(self, table: Mapping[str, Any], where: str, allowed: set[str]) -> None:
+        for key in table:
+            if key not in allowed:
+                name = f"{where}.{key}" if where else key
+                raise self.fail(name, f"unknown key; allowed: {', '.join(sorted(allowed))}")
+
+    def section(self, data: Mapping[str, Any], name: str, prefix: str = "") -> Mapping[str, Any]:
+        if name not in data:
+            raise self.fail(prefix + name, f"missing section; add a [{prefix}{name}] table")
+        section = data[name]
+        if not isinstance(section, Mapping):
+            raise self.fail(prefix + name, f"must be a table [{prefix}{name}], got {section!r}")
+        return section
+
+    def entry(self, section: Mapping[str, Any], where: str, key: str, kind: str) -> Mapping:
+        """The ``{value, unit, source}`` table at ``section[key]``, its parts checked."""
+        if key not in section:
+            raise self.fail(
+                where, f"missing; give {self.template} with unit one of {', '.join(UNITS[kind])}"
+            )
+        entry = section[key]
+        if not isinstance(entry, Mapping):
+            raise self.fail(where, f"must be a table {self.template}")
+        extra = set(entry) - {"value", "unit", "source"}
+        if extra:
+            raise self.fail(
+                where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source"
+            )
+        expected = {
+            "value": "a number",
+            "unit": f"one of {', '.join(UNITS[kind])}",
+            "source": "a text: the paper's table or the assumption and its reason",
+        }
+        required = ("value", "unit", "source") if self.source_required else ("value", "unit")
+        for part in required:
+            if part not in entry:
+                raise self.fail(where, f"missing {part}; give {part} = {expected[part]}")
+        if "source" in entry:
+            if not self.source_required and not isinstance(entry["source"], str):
+                raise self.fail(where, f"source must be a text, got {entry['source']!r}")
+            self.sources[where] = str(entry["source"])
+        return entry
+
+    def number(self, where: str, value: Any, what: str = "value") -> float:
+        """A finite TOML number (not a bool)."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(where, f"{what} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise self.fail(where, f"{what} must be finite, got {value!r}")
+        return float(value)
+
+    def convert(self, where: str, kind: str, value: float, unit: Any) -> float:
+        try:
+            return to_si(kind, float(value), str(unit))
+        except KeyError as exc:
+            raise self.fail(where, exc.args[0]) from None
+
+    def check_sign(self, where: str, si: float, rule: str, shown: str) -> None:
+        if rule == POSITIVE and not si > 0.0:
+            raise self.fail(where, f"must be positive (> 0), got {shown}")
+        if rule == NON_NEGATIVE and si < 0.0:
+            raise self.fail(where, f"must not be negative (>= 0), got {shown}")
+
+    def quantity(
+        self, section: Mapping[str, Any], where: str, key: str, kind: str, rule: str = ANY
+    ) -> float:
+        """A scalar quantity in SI."""
+        entry = self.entry(section, where, key, kind)
+        value = self.number(where, entry["value"])
+        si = self.convert(where, kind, value, entry["unit"])
+        self.check_sign(where, si, rule, f"{entry['value']!r} {entry['unit']}")
+        return si
+
+    def vector(
+        self,
+        section: Mapping[str, Any],
+        where: str,
+        key: str,
+        kind: str,
+        length: int | None,
+        rule: str = ANY,
+        names: Sequence[str] = (),
+    ) -> np.ndarray:
+        """A list quantity, every element converted to SI; shape (length,), read-only.
+
+        ``names`` label the elements in messages (e.g. ``("boom", "arm", "bucket")``).
+        """
+        entry = self.entry(section, where, key, kind)
+        values, unit = entry["value"], entry["unit"]
+        labels = f" ({', '.join(names)})" if names else ""
+        if not isinstance(values, list):
+            count = f"{length} numbers" if length is not None else "numbers"
+            raise self.fail(where, f"value must be a list of {count}{labels}, got {values!r}")
+        if length is not None and len(values) != length:
+            raise self.fail(
+                where,
+                f"value must be a list of {length} numbers{labels}, got {len(values)}: {values!r}",
+            )
+        out = np.empty(len(values))
+        for i, v in enumerate(values):
+            label = names[i] if i < len(names) else f"element {i + 1}"
+            item = self.number(where, v, what=f"value ({label})")
+            out[i] = self.convert(where, kind, item, unit)
+            self.check_sign(where, out[i], rule, f"{values!r} {unit} ({label})")
+        out.setflags(write=False)
+        return out

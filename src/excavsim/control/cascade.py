@@ -1,0 +1,320 @@
+"""The integrated controller of the paper's Fig. 3, in both architectures of the spec (section 4).
+
+One control tick (period delta) maps a measurement of the machine to valve commands:
+
+``hydraulic`` (spec Mode A, admittance through the real hydraulic plant)
+    The force-tracking impedance (Eqs. 20-21 [C]) integrates a commanded tip state (X_c, Xdot_c)
+    from the *measured* contact force; Eq. (23) and inverse kinematics turn it into joint
+    references; contour compensation (Eqs. 16-18 [C]) corrects the boom and arm; the stroke servos
+    (Eq. 15) drive the valves. Optionally time-delay estimation (Eq. 22 [C]) adds a load-compensating
+    valve feed-forward (spec 4.6). The force loop closes through the machine: its force figures are
+    the machine's.
+
+``paper`` (spec Mode B, the paper's reproduction)
+    Jung's TDE impedance controller (Eqs. 4, 20-23) drives a *rigid-body reference model* of the
+    arm with torque input, in contact with the environment law (Eq. 24); the hydraulic plant
+    tracks the model's joint trajectory through the same contour compensation and stroke servos.
+    The force figures are the reference model's; the machine's own contact force is recorded
+    beside them. This is not closed-loop force control of the machine.
+
+Everything is a pure function: ``init(params, ...) -> CascadeState`` and
+``step(params, state, measurement, reference) -> (TickOutput, CascadeState)``. This is the readable
+reference; :mod:`excavsim._loop` is its compiled twin (tests hold them equal).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from excavsim.control import contour, impedance, servo, tde
+from excavsim.machine import Machine
+from excavsim.model import dynamics, kinematics, linkage
+
+
+class Architecture(enum.Enum):
+    """Where the force loop closes (spec section 4)."""
+
+    PAPER = "paper"  # Mode B: impedance on a rigid-body reference model the plant tracks
+    HYDRAULIC = "hydraulic"  # Mode A: admittance through the hydraulic plant
+
+
+@dataclass(frozen=True, eq=False)
+class CascadeParams:
+    """Everything the controller knows (SI). Built from a scenario by ``simulate``.
+
+    ``cartesian`` False means stroke-reference mode (the stroke step tests): the servos track the
+    stroke references of the tick directly and the Cartesian layers are off.
+    """
+
+    machine: Machine
+    architecture: Architecture
+    period: float  # delta [s]
+    plant_step: float  # h [s], also the reference model's RK4 step (Mode B)
+    impedance: impedance.ImpedanceParams
+    desired_force: np.ndarray  # (2,) F_d [N]
+    servo: servo.StrokeServoParams
+    contour_weights: np.ndarray  # (2,) W1, W2; zeros disable the compensation
+    orientation_kp: float  # [1/s^2], PD on gamma of the reference model (Mode B)
+    orientation_kd: float  # [1/s]
+    model_tde: tde.TimeDelayParams  # D~ of the reference model's TDE (Mode B)
+    feedforward_tde: tde.TimeDelayParams | None  # Mode A valve feed-forward, None = off
+    contact: object | None  # contact law with force(t, x, xdot, x_env, xdot_env), Mode B model
+    cartesian: bool = True
+
+
+class Measurement(NamedTuple):
+    """What the controller reads at tick k."""
+
+    t: float  # [s]
+    q: np.ndarray  # (3,) joint angles [rad] (encoders)
+    p_head: np.ndarray  # (3,) [Pa]
+    p_rod: np.ndarray  # (3,) [Pa]
+    force: np.ndarray  # (2,) contact force of the tip on the environment [N] (force sensor)
+
+
+class Reference(NamedTuple):
+    """The task at tick k (precomputed from the path)."""
+
+    position: np.ndarray  # (2,) X_r [m]
+    velocity: np.ndarray  # (2,) [m/s]
+    acceleration: np.ndarray  # (2,) [m/s^2]
+    orientation: float  # gamma_r [rad], constant along the task
+    c_x: float  # direction cosines of the path at this tick (Eq. 16)
+    c_y: float
+    env_position: np.ndarray  # (2,) true environment X_e [m] (Mode B reference model only)
+    env_velocity: np.ndarray  # (2,) [m/s]
+    stroke: np.ndarray  # (3,) stroke references [m] (stroke mode only)
+
+
+class CascadeState(NamedTuple):
+    impedance: impedance.ImpedanceState  # Mode A: (X_c, Xdot_c, w); Mode B: w only is used
+    model_q: np.ndarray  # (3,) reference model joint angles (Mode B) [rad]
+    model_qd: np.ndarray  # (3,) [rad/s]
+    model_tde: tde.TimeDelayState
+    feedforward_tde: tde.TimeDelayState | None
+    servo: servo.StrokeServoState
+    torque_prev: np.ndarray  # (3,) measured cylinder torque of the previous tick [N m]
+
+
+class TickOutput(NamedTuple):
+    u: np.ndarray  # (3,) valve commands [V]
+    stroke_ref: np.ndarray  # (3,) x_pd [m]
+    stroke_rate_ref: np.ndarray  # (3,) [m/s]
+    stroke_acc_ref: np.ndarray  # (3,) [m/s^2]
+    joint_ref: np.ndarray  # (3,) theta_c + Delta theta [rad]
+    command_tip: np.ndarray  # (2,) X_c (Mode A) or model tip X_m (Mode B) [m]
+    servo_contour_error: float  # n^T (X_c - X) [m]
+    adaptive_w: np.ndarray  # (2,) w [m/s]
+    model_force: np.ndarray  # (2,) F_e,m at the model tip (Mode B; NaN otherwise) [N]
+
+
+def cylinder_torque(machine: Machine, q, p_head, p_rod) -> np.ndarray:
+    """diag(r)(p1 A1 - p2 A2): joint torque from the pressure sensors [N m] (friction excluded)."""
+    return linkage.moment_arm(machine, q) * (p_head * machine.area_head - p_rod * machine.area_rod)
+
+
+def init(
+    params: CascadeParams, q0: np.ndarray, initial_command: np.ndarray, p_head, p_rod
+) -> CascadeState:
+    """State at rest at ``q0`` with the valves at ``initial_command`` (bumpless start).
+
+    The servo integral starts at ``u0 / K_i`` so that the first command equals the holding command
+    while the stroke error is zero.
+    """
+    m = params.machine
+    q0 = np.asarray(q0, dtype=float)
+    tip = kinematics.forward(m, q0)[:2]
+    gravity = dynamics.gravity(m, q0)
+    zero3 = np.zeros(3)
+    ff = None
+    if params.feedforward_tde is not None:
+        ff = tde.init(q0, cylinder_torque(m, q0, p_head, p_rod), zero3)
+    return CascadeState(
+        impedance=impedance.init(tip),
+        model_q=q0.copy(),
+        model_qd=zero3.copy(),
+        model_tde=tde.init(q0, gravity, zero3),
+        feedforward_tde=ff,
+        servo=servo.init(
+            params.servo, np.asarray(initial_command, dtype=float) / params.servo.integral_gain
+        ),
+        torque_prev=cylinder_torque(m, q0, p_head, p_rod),
+    )
+
+
+def _model_force(params: CascadeParams, t, q, qd, env_position, env_velocity) -> np.ndarray:
+    m = params.machine
+    tip = kinematics.forward(m, q)[:2]
+    tip_rate = kinematics.jacobian(m, q)[:2] @ qd
+    return np.asarray(
+        params.contact.force(t, tip, tip_rate, env_position, env_velocity), dtype=float
+    )
+
+
+def _advance_model(params: CascadeParams, t0, q, qd, torque, ref: Reference):
+    """RK4 of the rigid-body reference model over one period with the torque held (Eq. 3)."""
+    m = params.machine
+    h = params.plant_step
+    n = round(params.period / h)
+    x = np.concatenate([q, qd])
+
+    def f(t, y):
+        env = ref.env_position + ref.env_velocity * (t - t0)
+        force = _model_force(params, t, y[:3], y[3:], env, ref.env_velocity)
+        return np.concatenate([y[3:], dynamics.acceleration(m, y[:3], y[3:], torque, force)])
+
+    for j in range(n):
+        t = t0 + j * h
+        k1 = f(t, x)
+        k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
+        k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
+        k4 = f(t + h, x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x[:3], x[3:]
+
+
+def _joint_commands_hydraulic(params, state, meas, ref):
+    """Mode A: admittance -> (theta_c, thetadot_c, U, X_c, w, new impedance state)."""
+    m = params.machine
+    accel, imp = impedance.step(
+        params.impedance,
+        state.impedance,
+        ref.velocity,
+        ref.acceleration,
+        params.desired_force,
+        meas.force,
+    )
+    q_c = kinematics.inverse(m, imp.position[0], imp.position[1], ref.orientation)
+    jac = kinematics.jacobian(m, q_c)
+    qd_c = np.linalg.solve(jac, np.array([imp.velocity[0], imp.velocity[1], 0.0]))
+    u_acc = tde.joint_acceleration_command(
+        jac, kinematics.jacobian_dot(m, q_c, qd_c), qd_c, np.array([accel[0], accel[1], 0.0])
+    )  # Eq. (23)
+    return q_c, qd_c, u_acc, imp.position, imp, None, state.model_tde
+
+
+def _joint_commands_paper(params, state, meas, ref):
+    """Mode B: TDE impedance on the rigid-body reference model, advanced one period."""
+    m = params.machine
+    q, qd = state.model_q, state.model_qd
+    jac = kinematics.jacobian(m, q)
+    tip = kinematics.forward(m, q)
+    tip_rate = jac @ qd
+    force = _model_force(params, meas.t, q, qd, ref.env_position, ref.env_velocity)
+    # Eq. (21) force branch on the model: reuse the admittance law with the model's tip state.
+    model_imp = impedance.ImpedanceState(tip[:2], tip_rate[:2], state.impedance.adaptive_offset)
+    accel_xy, imp = impedance.step(
+        params.impedance, model_imp, ref.velocity, ref.acceleration, params.desired_force, force
+    )
+    accel_gamma = impedance.position_control_acceleration(
+        0.0, -tip_rate[2], ref.orientation - tip[2], params.orientation_kp, params.orientation_kd
+    )  # Eq. (21) position branch on gamma
+    v = np.array([accel_xy[0], accel_xy[1], float(accel_gamma)])
+    u_acc = tde.joint_acceleration_command(
+        jac, kinematics.jacobian_dot(m, q, qd), qd, v
+    )  # Eq. (23)
+    tau_e = jac[:2].T @ force
+    torque, model_tde = tde.step(params.model_tde, state.model_tde, q, u_acc, tau_e)  # Eq. (22)
+    q_next, qd_next = _advance_model(params, meas.t, q, qd, torque, ref)
+    tip_next = kinematics.forward(m, q_next)[:2]
+    imp = impedance.ImpedanceState(
+        tip_next, kinematics.jacobian(m, q_next)[:2] @ qd_next, imp.adaptive_offset
+    )
+    return q_next, qd_next, u_acc, tip_next, imp, force, model_tde
+
+
+def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Reference):
+    """One control tick: (TickOutput, new CascadeState). See the module docstring."""
+    m = params.machine
+    stroke = linkage.stroke(m, meas.q)
+    torque_now = cylinder_torque(m, meas.q, meas.p_head, meas.p_rod)
+    nan2 = np.full(2, np.nan)
+    if not params.cartesian:
+        stroke_ref = np.asarray(ref.stroke, dtype=float)
+        zero = np.zeros(3)
+        u, servo_state = servo.step(params.servo, state.servo, stroke_ref, stroke, zero)
+        out = TickOutput(
+            u,
+            stroke_ref,
+            zero,
+            zero,
+            np.full(3, np.nan),  # no joint reference in stroke mode
+            nan2,
+            math.nan,
+            nan2,
+            nan2,
+        )
+        return out, state._replace(servo=servo_state, torque_prev=torque_now)
+
+    if params.architecture is Architecture.HYDRAULIC:
+        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde = _joint_commands_hydraulic(
+            params, state, meas, ref
+        )
+        model_q, model_qd = state.model_q, state.model_qd
+    else:
+        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde = _joint_commands_paper(
+            params, state, meas, ref
+        )
+        model_q, model_qd = q_c, qd_c
+
+    # Contour compensation (Eqs. 16-18 [C]) on the boom and arm, against the commanded path.
+    tip = kinematics.forward(m, meas.q)[:2]
+    eps = float(contour.contour_error_from_reference(tip, tip_c, ref.c_x, ref.c_y))
+    dq = contour.contour_compensation(
+        kinematics.jacobian(m, meas.q), eps, ref.c_x, ref.c_y, params.contour_weights
+    )
+    joint_ref = q_c + dq
+    r = linkage.moment_arm(m, q_c)
+    stroke_ref = linkage.stroke(m, joint_ref)
+    stroke_rate_ref = r * qd_c
+    stroke_acc_ref = r * u_acc + linkage.moment_arm_derivative(m, q_c) * qd_c**2
+
+    feedforward = np.zeros(3)
+    ff_state = state.feedforward_tde
+    if params.feedforward_tde is not None:
+        tau_e = kinematics.jacobian(m, meas.q)[:2].T @ meas.force
+        torque, ff_state = tde.step(
+            params.feedforward_tde, ff_state, meas.q, u_acc, tau_e, state.torque_prev
+        )
+        feedforward = valve_feedforward(m, torque / linkage.moment_arm(m, meas.q), stroke_rate_ref)
+    u, servo_state = servo.step(
+        params.servo, state.servo, stroke_ref, stroke, stroke_acc_ref, feedforward
+    )
+    out = TickOutput(
+        u,
+        stroke_ref,
+        stroke_rate_ref,
+        stroke_acc_ref,
+        joint_ref,
+        tip_c,
+        eps,
+        imp.adaptive_offset,
+        nan2 if model_force is None else model_force,
+    )
+    new_state = CascadeState(imp, model_q, model_qd, model_tde, ff_state, servo_state, torque_now)
+    return out, new_state
+
+
+def valve_feedforward(machine: Machine, force, stroke_rate) -> np.ndarray:
+    """Valve command that gives ``stroke_rate`` [m/s] against cylinder ``force`` [N] (spec 4.6).
+
+    Steady-state meter-in pressure from the load, then the orifice law: for extension
+    p1* = (F + A2 p_t + A2 alpha^2 p_s)/(A1 + A2 alpha^2), u = A1 xdot / (K_v K_u sqrt(p_s - p1*));
+    for retraction p2* = (A1 p_t + A1 p_s/alpha^2 - F)/(A2 + A1/alpha^2),
+    u = A2 xdot / (K_v K_u sqrt(p_s - p2*)). The pressure drop is floored at p_lin.
+    """
+    a1, a2 = machine.area_head, machine.area_rod
+    alpha = a2 / a1
+    ps, pt = machine.supply_pressure, machine.tank_pressure
+    gain = machine.valve_coefficient * machine.valve_gain
+    p1 = (force + a2 * pt + a2 * alpha**2 * ps) / (a1 + a2 * alpha**2)
+    p2 = (a1 * pt + a1 * ps / alpha**2 - force) / (a2 + a1 / alpha**2)
+    floor = machine.orifice_smoothing_pressure
+    extend = a1 * stroke_rate / (gain * np.sqrt(np.maximum(ps - p1, floor)))
+    retract = a2 * stroke_rate / (gain * np.sqrt(np.maximum(ps - p2, floor)))
+    return np.where(stroke_rate >= 0.0, extend, retract)

@@ -1,0 +1,1296 @@
+"""Scenarios: everything one closed-loop run needs, read from a TOML file and validated before it runs.
+
+A scenario file (see ``data/scenarios/*.toml`` and ``docs/parts/scenarios.md``) names a machine,
+the timing, the task (a tip path or a stroke step), the environment, the desired force and the
+controller. Every quantity is written ``{ value = ..., unit = "..." }`` (``source = "..."`` is
+optional in user files; the built-ins give one for every non-obvious value) and converted to SI
+once, by the same reader as the machine files (:mod:`excavsim._tomlread`). Switches are enums.
+
+Everything that can be known before a run is checked when the file is read, with one line naming
+the dotted key: types, units, signs, vector lengths, the timing rules, and that the task fits the
+machine: every path vertex and a dense sampling of every segment (also shifted by the environment
+offset and by the force loop's rest penetration F_d/K_e) must be reachable by the inverse
+kinematics within the declared joint ranges and cylinder strokes.
+
+:meth:`Scenario.with_value` (one value by its dotted TOML key, in the file's units) and
+:meth:`Scenario.replace` (fields of the dataclasses, in SI) both edit the parsed file and read it
+again, so a changed scenario is validated exactly like a file and its ``source`` is the TOML text
+that reproduces it.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import enum
+import json
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
+from excavsim.machine import JOINTS, Machine, MachineError, builtin_machines
+from excavsim.model import kinematics, linkage
+from excavsim.model.environment import Sinusoid, SpringDamper
+from excavsim.trajectory import LinePath, PolylinePath
+from excavsim.units import UNITS
+
+# Tip-path samples for the reach check: each segment at this spacing or finer [m].
+_SAMPLE_SPACING = 0.01
+# Relative tolerance of "control_period is a whole multiple of plant_step".
+_MULTIPLE_TOLERANCE = 1e-9
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that cannot describe a run; one line naming the dotted key."""
+
+
+class Architecture(enum.Enum):
+    """Where the force loop closes (spec section 4)."""
+
+    PAPER = "paper"  # Mode B: impedance on a rigid-body reference model the plant tracks
+    HYDRAULIC = "hydraulic"  # Mode A: admittance through the hydraulic plant
+
+
+class ServoKind(enum.Enum):
+    """Cylinder stroke servo law (spec section 5, Eq. 15)."""
+
+    NPI = "npi"  # nonlinear PI: the integral leaks by a / (a + edot^2) per tick
+    PI = "pi"  # linear PI baseline: the same law with a -> infinity
+
+
+class PathKind(enum.Enum):
+    """What the run asks of the machine."""
+
+    LINE = "line"  # straight tip path, quintic time law
+    POLYLINE = "polyline"  # straight segments, stopping at each corner
+    STROKE_STEP = "stroke-step"  # a step on one cylinder's stroke reference, free space
+
+
+def _array(value: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{name}: must be an array of numbers, got {value!r}") from None
+    if len(shape) == 2 and a.size == 0:
+        a = a.reshape(0, shape[1])
+    ok = a.ndim == len(shape) and all(s in (-1, n) for s, n in zip(shape, a.shape, strict=True))
+    if not ok:
+        want = "(N, 2)" if shape == (-1, 2) else str(shape)
+        raise ScenarioError(f"{name}: must have shape {want}, got shape {a.shape}")
+    a.setflags(write=False)
+    return a
+
+
+def _set_arrays(obj: Any, shapes: Mapping[str, tuple[int, ...]]) -> None:
+    for name, shape in shapes.items():
+        value = _array(getattr(obj, name), shape, f"{type(obj).__name__}.{name}")
+        object.__setattr__(obj, name, value)
+
+
+# ------------------------------------------------------------------------------------ the parts
+@dataclass(frozen=True)
+class Timing:
+    """Run length and the two rates (spec section 7): the command is held over each period.
+
+    Parameters
+    ----------
+    duration : T_end [s]
+    control_period : delta [s], a whole multiple of ``plant_step``
+    plant_step : h, the fixed RK4 step of the plant [s]
+    """
+
+    duration: float
+    control_period: float
+    plant_step: float
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control period, n = delta / h [-]."""
+        return round(self.control_period / self.plant_step)
+
+
+@dataclass(frozen=True, eq=False)
+class PathSpec:
+    """The tip task.
+
+    Parameters
+    ----------
+    kind : line, polyline or stroke-step
+    points : (N, 2) vertices (x, y) in the order of travel [m]; (0, 2) for a stroke step
+    start_time, end_time : the motion's start and end [s] (stroke step: the step time and the
+        run's end)
+    orientation : constant bucket angle gamma_r [rad] (stroke step: the pose's gamma)
+    """
+
+    kind: PathKind
+    points: np.ndarray
+    start_time: float
+    end_time: float
+    orientation: float
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"points": (-1, 2)})
+
+
+@dataclass(frozen=True, eq=False)
+class StrokeStepSpec:
+    """A step on one cylinder's stroke reference, the others holding (spec section 8).
+
+    Parameters
+    ----------
+    joint : 0 boom, 1 arm, 2 bucket
+    size : step of the stroke reference [m] (positive extends)
+    time : when the step is applied [s]
+    pose : (3,) initial joint angles [rad]; the machine starts there at rest
+    """
+
+    joint: int
+    size: float
+    time: float
+    pose: np.ndarray
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"pose": (3,)})
+
+
+@dataclass(frozen=True, eq=False)
+class EnvironmentSpec:
+    """Spring-damper environment of Eq. (24), located at the reference path plus ``offset``.
+
+    Parameters
+    ----------
+    enabled : False for free space (the sinusoids are zero when the file gives none)
+    stiffness : (x, y) K_e(t) [N/m], :class:`excavsim.model.environment.Sinusoid`
+    damping : (x, y) B_e(t) [N s/m]
+    unilateral : True: the surface can only push, F_e,i = min(., 0)
+    offset : (2,) Delta_e, environment = reference path + offset [m]
+    """
+
+    enabled: bool
+    stiffness: tuple[Sinusoid, Sinusoid]
+    damping: tuple[Sinusoid, Sinusoid]
+    unilateral: bool
+    offset: np.ndarray
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"offset": (2,)})
+        for name in ("stiffness", "damping"):
+            value = tuple(getattr(self, name))
+            if len(value) != 2 or not all(isinstance(s, Sinusoid) for s in value):
+                raise ScenarioError(f"EnvironmentSpec.{name}: must be two Sinusoid (x, y)")
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True, eq=False)
+class ImpedanceSpec:
+    """Target impedance per axis and the adaptive law (Eqs. 20-21).
+
+    ``mass`` (2,) M [kg], ``damping`` (2,) B [N s/m], ``adaptation_gain`` eta [-] (per tick).
+    """
+
+    mass: np.ndarray
+    damping: np.ndarray
+    adaptation_gain: float
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"mass": (2,), "damping": (2,)})
+
+
+@dataclass(frozen=True)
+class ReferenceModelSpec:
+    """Mode B rigid-body reference model (spec section 4).
+
+    ``orientation_kp`` [1/s^2] and ``orientation_kd`` [1/s] of the PD on gamma;
+    ``inertia_estimate_scale`` [-]: the model's TDE uses D~ = scale diag D(theta0).
+    """
+
+    orientation_kp: float
+    orientation_kd: float
+    inertia_estimate_scale: float
+
+
+@dataclass(frozen=True, eq=False)
+class ServoSpec:
+    """Per-cylinder stroke servo (Eq. 15, spec section 5), arrays ordered (boom, arm, bucket).
+
+    ``proportional_gain`` K_p [V/m], ``integral_gain`` K_i [V/(m s)], ``feedforward_gain`` K_ff
+    [s^2], ``leak_constant`` a [(m/s)^2] (NPI only).
+    """
+
+    kind: ServoKind
+    proportional_gain: np.ndarray
+    integral_gain: np.ndarray
+    feedforward_gain: np.ndarray
+    leak_constant: float
+
+    def __post_init__(self) -> None:
+        _set_arrays(
+            self, {"proportional_gain": (3,), "integral_gain": (3,), "feedforward_gain": (3,)}
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class ContourSpec:
+    """Contour compensation (Eqs. 16-18): ``weights`` (2,) W1, W2 [-]."""
+
+    enabled: bool
+    weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"weights": (2,)})
+
+
+@dataclass(frozen=True)
+class TdeFeedforwardSpec:
+    """Mode A optional TDE valve feed-forward (spec 4.6): D~ = scale diag D(theta0)."""
+
+    enabled: bool
+    inertia_estimate_scale: float
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The integrated controller of Fig. 3 (spec section 4)."""
+
+    architecture: Architecture
+    impedance: ImpedanceSpec
+    reference_model: ReferenceModelSpec
+    servo: ServoSpec
+    contour: ContourSpec
+    tde_feedforward: TdeFeedforwardSpec
+
+
+@dataclass(frozen=True)
+class _File:
+    """The parsed file a scenario was read from, kept for :meth:`Scenario.with_value`."""
+
+    data: Mapping[str, Any]
+    origin: str  # the file (or from_dict origin) the scenario was first read from
+    folder: Path | None
+    changes: tuple[str, ...] = ()  # with_value / replace edits since, in order
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One closed-loop run, in SI; build it with :func:`load_scenario` or :meth:`from_dict`.
+
+    ``desired_force`` (2,) F_d [N]: the force the tip should exert on the environment (x, y).
+    ``source`` is the TOML text that gives this scenario; ``sources`` maps dotted keys to the
+    ``source`` texts of the file.
+    """
+
+    name: str
+    description: str
+    machine: Machine
+    timing: Timing
+    path: PathSpec
+    stroke_step: StrokeStepSpec | None
+    environment: EnvironmentSpec
+    desired_force: np.ndarray
+    controller: ControllerSpec
+    source: str = field(repr=False)
+    sources: Mapping[str, str] = field(default_factory=dict, repr=False)
+    _file: _File | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        _set_arrays(self, {"desired_force": (2,)})
+        object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        origin: str = "<dict>",
+        folder: str | Path | None = None,
+        source: str | None = None,
+    ) -> Scenario:
+        """Build and validate a scenario from the parsed content of a scenario file.
+
+        ``folder`` is where a relative machine path is looked up (the file's folder; the current
+        directory when None); ``source`` the text it was parsed from (rendered from ``data`` when
+        None). Raises :class:`ScenarioError`.
+        """
+        folder = Path(folder) if folder is not None else None
+        return cls._build(data, origin, source, _File({}, origin, folder))
+
+    @classmethod
+    def _build(
+        cls, data: Mapping[str, Any], origin: str, source: str | None, file: _File
+    ) -> Scenario:
+        data = copy.deepcopy(dict(data))
+        scenario = _read(data, origin, file.folder)
+        text = source if source is not None else _render_toml(data)
+        return dataclasses.replace(
+            scenario, source=text, _file=dataclasses.replace(file, data=data)
+        )
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed, in SI, validated like a file.
+
+        Top-level fields by name, nested fields joined by ``__``::
+
+            scenario.replace(controller__contour__enabled=False)
+            scenario.replace(controller__servo__kind=ServoKind.PI, timing__duration=5.0)
+
+        The changed values are written into the parsed file (quantities in their SI unit) and the
+        file is read again, so ``source`` stays the TOML text of the copy. The machine is changed
+        by name or path (``machine="paper"``) or by :meth:`with_value` (``"machine.boom.mass"``).
+        """
+        where = f"scenario {self.name!r} (replace)"
+        tree: dict[str, Any] = {}
+        for key, value in changes.items():
+            parts = key.split("__")
+            node = tree
+            for i, part in enumerate(parts):
+                last = i == len(parts) - 1
+                if (last and part in node) or (not last and isinstance(node.get(part), _Leaf)):
+                    raise ScenarioError(f"{where}: {key}: given twice (also as a whole or a part)")
+                if last:
+                    node[part] = _Leaf(value)
+                else:
+                    node = node.setdefault(part, {})
+        candidate = _replace_tree(self, tree, where, "")
+        data = self._data(where)
+        for path in _leaf_paths(tree):
+            if path == ("machine",):
+                data["machine"] = str(tree["machine"].value)
+                continue
+            for toml_path, toml_value in _fragments(path, _get_path(candidate, path), where):
+                _set_toml(data, toml_path, toml_value, "Scenario.replace")
+        label = ", ".join(f"{k}={_plain(v)!r}" for k, v in changes.items())
+        return self._reread(data, f"replace {label}")
+
+    def with_value(self, dotted_key: str, value: Any) -> Scenario:
+        """A copy with one value of the file changed, given in the file's units.
+
+        ``dotted_key`` is the TOML key: ``"controller.contour.weights"``, ``"timing.duration"``,
+        ``"environment.stiffness_y.amplitude"``, ``"controller.servo.kind"``; a quantity takes
+        its new ``value`` in the unit the file gives it (``"<key>.unit"`` changes the unit).
+        ``"machine.<section>.<key>"`` (e.g. ``"machine.boom.mass"``, ``"machine.arm.linkage.pin_a"``)
+        changes a value of the machine file, recorded in the scenario's ``[machine_overrides]``.
+        Unknown keys and invalid values raise :class:`ScenarioError`.
+        """
+        where = f"scenario {self.name!r} (with_value)"
+        if not isinstance(dotted_key, str) or not dotted_key:
+            raise ScenarioError(f"{where}: the key must be a dotted text, got {dotted_key!r}")
+        data = self._data(where)
+        value = _plain(value)
+        parts = dotted_key.split(".")
+        if parts[0] == "machine" and len(parts) > 1:
+            _override_machine(data, parts[1:], value, dotted_key, where, self._file)
+        else:
+            _set_existing(data, parts, value, dotted_key, where)
+        return self._reread(data, f"with {dotted_key} = {value!r}")
+
+    def _data(self, where: str) -> dict[str, Any]:
+        if self._file is None:
+            raise ScenarioError(
+                f"{where}: this scenario was not read from a file; use load_scenario or from_dict"
+            )
+        return copy.deepcopy(dict(self._file.data))
+
+    def _reread(self, data: dict[str, Any], change: str) -> Scenario:
+        """Read the edited file again; ``source`` is its text with the edits listed on top."""
+        assert self._file is not None
+        file = dataclasses.replace(self._file, changes=(*self._file.changes, change))
+        header = [f"# Scenario read from {file.origin}, then changed in code:"]
+        header += [f"#   {c}" for c in file.changes]
+        text = "\n".join(header) + "\n\n" + _render_toml(data)
+        return Scenario._build(data, f"scenario {self.name!r} ({change})", text, file)
+
+    # ------------------------------------------------------------------ objects for a run
+    def path_object(self) -> LinePath | PolylinePath | None:
+        """The reference path with its time law (:mod:`excavsim.trajectory`); None for a stroke
+        step, which has no tip path."""
+        p = self.path
+        if p.kind is PathKind.LINE:
+            return LinePath(p.points[0], p.points[1], p.start_time, p.end_time, p.orientation)
+        if p.kind is PathKind.POLYLINE:
+            return PolylinePath(p.points, p.start_time, p.end_time, p.orientation)
+        return None
+
+    def contact(self) -> SpringDamper | None:
+        """The environment's contact model (Eq. 24, :class:`excavsim.model.environment.SpringDamper`),
+        None in free space. It is located at the reference path plus ``environment.offset``."""
+        env = self.environment
+        if not env.enabled:
+            return None
+        return SpringDamper(env.stiffness, env.damping, env.unilateral)
+
+
+# ------------------------------------------------------------------------------------ loading
+def builtin_scenarios() -> list[str]:
+    """Names of the scenario files shipped with excavsim."""
+    return sorted(
+        p.name.removesuffix(".toml") for p in _folder().iterdir() if p.name.endswith(".toml")
+    )
+
+
+def builtin_source(name: str) -> str:
+    """The TOML text of a built-in scenario (for ``excavsim show NAME``)."""
+    return _builtin_path(name).read_text(encoding="utf-8")
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name (``"paper-levelling"``) or a scenario file by path.
+
+    Raises :class:`ScenarioError` with one line naming the dotted key for any invalid content.
+    """
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {path}: no such file (give a path to a .toml file)")
+    else:
+        path = _builtin_path(str(name_or_path))
+    text, data = load_toml(path, ScenarioError, "scenario")
+    return Scenario.from_dict(data, origin=str(path), folder=path.parent, source=text)
+
+
+def _folder():
+    return resources.files("excavsim") / "data" / "scenarios"
+
+
+def _builtin_path(name: str) -> Path:
+    candidate = _folder() / f"{name}.toml"
+    if not candidate.is_file():
+        raise ScenarioError(
+            f"scenario {name!r}: not a file and not a built-in; built-ins: "
+            f"{', '.join(builtin_scenarios())}"
+        )
+    return Path(str(candidate))
+
+
+# ------------------------------------------------------------------------------------ reading
+_TOP_KEYS = {
+    "name",
+    "description",
+    "machine",
+    "machine_overrides",
+    "timing",
+    "path",
+    "stroke_step",
+    "environment",
+    "force",
+    "controller",
+}
+_STEP_KIND = '"stroke-step"'
+
+
+def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
+    r = Reader(origin, ScenarioError, source_required=False)
+    r.check_keys(data, "", _TOP_KEYS)
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", 'missing or empty; give a text, e.g. name = "paper-levelling"')
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise r.fail("description", f"must be a text, got {description!r}")
+    machine = _read_machine(r, data, folder)
+    timing = _read_timing(r, data)
+    path, step = _read_task(r, data, machine, timing)
+    environment = _read_environment(r, data, timing)
+    if "force" in data or environment.enabled:
+        force = r.section(data, "force")
+        r.check_keys(force, "force", {"desired"})
+        desired = r.vector(force, "force.desired", "desired", "force", 2, ANY, ("x", "y"))
+    else:
+        desired = np.zeros(2)
+    controller = _read_controller(r, data)
+    if path.kind is not PathKind.STROKE_STEP:
+        _check_reach(r, machine, path, environment, desired)
+    return Scenario(
+        name=name,
+        description=description,
+        machine=machine,
+        timing=timing,
+        path=path,
+        stroke_step=step,
+        environment=environment,
+        desired_force=desired,
+        controller=controller,
+        source="",
+        sources=r.sources,
+    )
+
+
+def _text(r: Reader, table: Mapping, where: str, key: str, example: str) -> str:
+    if key not in table:
+        raise r.fail(where, f"missing; give a text, e.g. {key} = {example}")
+    value = table[key]
+    if not isinstance(value, str) or not value:
+        raise r.fail(where, f"must be a non-empty text, e.g. {key} = {example}, got {value!r}")
+    return value
+
+
+def _flag(r: Reader, table: Mapping, where: str, key: str) -> bool:
+    if key not in table:
+        raise r.fail(where, "missing; give true or false")
+    value = table[key]
+    if not isinstance(value, bool):
+        raise r.fail(where, f"must be true or false, got {value!r}")
+    return value
+
+
+def _choice(r: Reader, table: Mapping, where: str, key: str, allowed: tuple[str, ...]) -> str:
+    names = ", ".join(allowed)
+    if key not in table:
+        raise r.fail(where, f"missing; give one of {names}")
+    value = table[key]
+    if value not in allowed:  # also rejects non-text values
+        raise r.fail(where, f"unknown value {value!r}; allowed: {names}")
+    return value
+
+
+def _enum(r: Reader, table: Mapping, where: str, key: str, kind: type[enum.Enum]):
+    return kind(_choice(r, table, where, key, tuple(m.value for m in kind)))
+
+
+# ----------------------------------------------------------------- machine
+def _machine_file(r: Reader, ref: str, folder: Path | None) -> Path:
+    """The machine file a scenario names: a path (relative to the scenario's folder) or a
+    built-in name."""
+    path = Path(ref)
+    if not path.is_absolute() and folder is not None:
+        path = folder / path
+    if ref.endswith(".toml") or "/" in ref or "\\" in ref:
+        if not path.is_file():
+            raise r.fail("machine", f"machine file {path}: no such file")
+        return path
+    if path.is_file():
+        return path
+    if ref not in builtin_machines():
+        raise r.fail(
+            "machine",
+            f"{ref!r} is not a built-in machine ({', '.join(builtin_machines())}) nor a file "
+            f"(looked for {path})",
+        )
+    return Path(str(resources.files("excavsim") / "data" / "machines" / f"{ref}.toml"))
+
+
+def _read_machine(r: Reader, data: Mapping, folder: Path | None) -> Machine:
+    ref = _text(r, data, "machine", "machine", '"paper" or a path to a machine .toml')
+    path = _machine_file(r, ref, folder)
+    try:
+        _, machine_data = load_toml(path, MachineError, "machine")
+    except MachineError as exc:
+        raise r.fail("machine", str(exc)) from None
+    if "machine_overrides" in data:
+        overrides = r.section(data, "machine_overrides")
+        _apply_overrides(r, machine_data, overrides, "machine_overrides", str(path))
+    try:
+        return Machine.from_dict(machine_data, origin=str(path))
+    except MachineError as exc:
+        raise r.fail("machine", str(exc)) from None
+
+
+def _apply_overrides(r: Reader, target: dict, overrides: Mapping, where: str, mpath: str) -> None:
+    """Merge ``[machine_overrides]`` (mirroring the machine file's tables) into the machine dict."""
+    for key, value in overrides.items():
+        here = f"{where}.{key}"
+        if key not in target or not isinstance(target[key], Mapping):
+            keys = ", ".join(k for k, v in target.items() if isinstance(v, Mapping))
+            raise r.fail(here, f"not a table or value of machine file {mpath}; allowed: {keys}")
+        if "value" in target[key]:  # a quantity: replace it
+            if not isinstance(value, Mapping) or "value" not in value or "unit" not in value:
+                raise r.fail(here, 'must be a table { value = ..., unit = "..." }')
+            extra = set(value) - {"value", "unit", "source"}
+            if extra:
+                raise r.fail(
+                    here, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source"
+                )
+            target[key] = {
+                "value": value["value"],
+                "unit": value["unit"],
+                "source": value.get("source", f"set by the scenario's {here}"),
+            }
+        else:
+            if not isinstance(value, Mapping):
+                raise r.fail(here, f"must be a table [{here}] (as in the machine file)")
+            _apply_overrides(r, target[key], value, here, mpath)
+
+
+# ----------------------------------------------------------------- timing
+def _read_timing(r: Reader, data: Mapping) -> Timing:
+    t = r.section(data, "timing")
+    r.check_keys(t, "timing", {"duration", "control_period", "plant_step"})
+    duration = r.quantity(t, "timing.duration", "duration", "time", POSITIVE)
+    period = r.quantity(t, "timing.control_period", "control_period", "time", POSITIVE)
+    step = r.quantity(t, "timing.plant_step", "plant_step", "time", POSITIVE)
+    ratio = period / step
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > _MULTIPLE_TOLERANCE * ratio:
+        raise r.fail(
+            "timing.control_period",
+            f"must be a whole multiple (1, 2, ...) of timing.plant_step ({step * 1e3:g} ms), got "
+            f"{period * 1e3:g} ms = {ratio:.6g} plant steps",
+        )
+    if period > duration:
+        raise r.fail(
+            "timing.control_period",
+            f"must not exceed timing.duration ({duration:g} s), got {period:g} s",
+        )
+    return Timing(duration, period, step)
+
+
+# ----------------------------------------------------------------- task
+def _read_task(
+    r: Reader, data: Mapping, machine: Machine, timing: Timing
+) -> tuple[PathSpec, StrokeStepSpec | None]:
+    p = r.section(data, "path")
+    kind = _enum(r, p, "path.kind", "kind", PathKind)
+    if kind is PathKind.STROKE_STEP:
+        for key in p:
+            if key != "kind":
+                raise r.fail(
+                    f"path.{key}",
+                    f"not used with kind = {_STEP_KIND} (the step is given in [stroke_step]); "
+                    "remove it",
+                )
+        step = _read_stroke_step(r, data, machine, timing)
+        path = PathSpec(
+            kind, np.zeros((0, 2)), step.time, timing.duration, float(np.sum(step.pose))
+        )
+        return path, step
+    if "stroke_step" in data:
+        raise r.fail(
+            "stroke_step",
+            f"only used with path.kind = {_STEP_KIND}; remove the [stroke_step] table",
+        )
+    r.check_keys(p, "path", {"kind", "points", "start_time", "end_time", "orientation"})
+    points = _read_points(r, p, kind)
+    start = r.quantity(p, "path.start_time", "start_time", "time", NON_NEGATIVE)
+    end = r.quantity(p, "path.end_time", "end_time", "time", POSITIVE)
+    if not end > start:
+        raise r.fail("path.end_time", f"must be after path.start_time ({start:g} s), got {end:g} s")
+    if end > timing.duration:
+        raise r.fail(
+            "path.end_time",
+            f"must not be after the run's end, timing.duration ({timing.duration:g} s), got "
+            f"{end:g} s",
+        )
+    orientation = r.quantity(p, "path.orientation", "orientation", "angle", ANY)
+    return PathSpec(kind, points, start, end, orientation), None
+
+
+def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
+    where = "path.points"
+    entry = r.entry(p, where, "points", "length")
+    values, unit = entry["value"], entry["unit"]
+    if not isinstance(values, list):
+        raise r.fail(where, f"value must be a list of [x, y] points, got {values!r}")
+    if len(values) < 2:
+        raise r.fail(where, f"a path needs at least 2 points, got {len(values)}")
+    if kind is PathKind.LINE and len(values) != 2:
+        raise r.fail(
+            where,
+            f'a line has exactly 2 points (start, end), got {len(values)}; use kind = "polyline"',
+        )
+    points = np.empty((len(values), 2))
+    for i, point in enumerate(values):
+        if not isinstance(point, list) or len(point) != 2:
+            raise r.fail(where, f"point {i + 1} must be [x, y] (2 numbers), got {point!r}")
+        for j, v in enumerate(point):
+            number = r.number(where, v, what=f"point {i + 1} {'xy'[j]}")
+            points[i, j] = r.convert(where, "length", number, unit)
+    for i in range(len(points) - 1):
+        if np.array_equal(points[i], points[i + 1]):
+            raise r.fail(
+                where,
+                f"points {i + 1} and {i + 2} coincide at ({points[i, 0]:g}, {points[i, 1]:g}) m; "
+                "a segment needs two different points",
+            )
+    return points
+
+
+def _read_stroke_step(r: Reader, data: Mapping, machine: Machine, timing: Timing) -> StrokeStepSpec:
+    s = r.section(data, "stroke_step")
+    r.check_keys(s, "stroke_step", {"joint", "size", "time", "pose"})
+    joint = JOINTS.index(_choice(r, s, "stroke_step.joint", "joint", JOINTS))
+    size = r.quantity(s, "stroke_step.size", "size", "length", ANY)
+    if size == 0.0:
+        raise r.fail("stroke_step.size", "must not be zero (a step of 0 mm tests nothing)")
+    time = r.quantity(s, "stroke_step.time", "time", "time", NON_NEGATIVE)
+    if not time < timing.duration:
+        raise r.fail(
+            "stroke_step.time",
+            f"must be before the run's end, timing.duration ({timing.duration:g} s), got "
+            f"{time:g} s",
+        )
+    pose = r.vector(s, "stroke_step.pose", "pose", "angle", 3, ANY, JOINTS)
+    for i, j in enumerate(JOINTS):
+        lo, hi = machine.joint_min[i], machine.joint_max[i]
+        if not lo <= pose[i] <= hi:
+            raise r.fail(
+                "stroke_step.pose",
+                f"{j} angle {math.degrees(pose[i]):.2f} deg is outside the declared range "
+                f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg of machine {machine.name!r}",
+            )
+    strokes = linkage.stroke(machine, pose)
+    for i, j in enumerate(JOINTS):
+        if not 0.0 <= strokes[i] <= machine.stroke_max[i]:
+            raise r.fail(
+                "stroke_step.pose",
+                f"{j} stroke {strokes[i] * 1e3:.1f} mm at this pose is outside [0, "
+                f"{machine.stroke_max[i] * 1e3:g}] mm",
+            )
+    target = strokes.copy()
+    target[joint] += size
+    s_max = machine.stroke_max[joint]
+    what = (
+        f"the {JOINTS[joint]} step {size * 1e3:g} mm from stroke {strokes[joint] * 1e3:.1f} mm "
+        f"ends at {target[joint] * 1e3:.1f} mm"
+    )
+    if not 0.0 <= target[joint] <= s_max:
+        raise r.fail("stroke_step.size", f"{what}, outside [0, {s_max * 1e3:g}] mm")
+    try:
+        linkage.joint_angle(machine, target)
+    except ValueError as exc:
+        raise r.fail("stroke_step.size", f"{what}: {exc}") from None
+    return StrokeStepSpec(joint, size, time, pose)
+
+
+# ----------------------------------------------------------------- environment
+_SINUSOID_PARTS = {"offset", "amplitude", "angular_frequency", "unit", "frequency_unit", "source"}
+
+
+def _read_sinusoid(r: Reader, env: Mapping, key: str, kind: str, name: str) -> Sinusoid:
+    where = f"environment.{key}"
+    example = next(iter(UNITS[kind]))
+    form = f'{{ offset = ..., amplitude = ..., angular_frequency = ..., unit = "{example}" }}'
+    if key not in env:
+        raise r.fail(where, f"missing; give {form} with unit one of {', '.join(UNITS[kind])}")
+    entry = env[key]
+    if not isinstance(entry, Mapping):
+        raise r.fail(where, f"must be a table {form}")
+    r.check_keys(entry, where, _SINUSOID_PARTS)
+    for part in ("offset", "amplitude", "angular_frequency", "unit"):
+        if part not in entry:
+            raise r.fail(where, f"missing {part}; give {form}")
+    if "source" in entry:
+        if not isinstance(entry["source"], str):
+            raise r.fail(where, f"source must be a text, got {entry['source']!r}")
+        r.sources[where] = entry["source"]
+    unit = entry["unit"]
+    offset = r.convert(where, kind, r.number(where, entry["offset"], "offset"), unit)
+    amplitude = r.convert(where, kind, r.number(where, entry["amplitude"], "amplitude"), unit)
+    omega_unit = entry.get("frequency_unit", "rad/s")
+    omega = r.number(where, entry["angular_frequency"], "angular_frequency")
+    omega = r.convert(where, "angular_frequency", omega, omega_unit)
+    if omega < 0.0:
+        raise r.fail(where, f"angular_frequency must not be negative (>= 0), got {omega:g} rad/s")
+    shown = f"offset {entry['offset']!r} {unit}"
+    if name == "stiffness" and not offset > 0.0:
+        raise r.fail(where, f"offset must be positive (> 0), got {shown}")
+    if offset < 0.0:
+        raise r.fail(where, f"offset must not be negative (>= 0), got {shown}")
+    if omega > 0.0 and abs(amplitude) > offset:
+        raise r.fail(
+            where,
+            f"the {name} offset + amplitude sin(w t) must stay >= 0: need |amplitude| <= offset, "
+            f"got amplitude {entry['amplitude']!r} {unit} with {shown}",
+        )
+    return Sinusoid(offset, amplitude, omega)
+
+
+def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSpec:
+    env = r.section(data, "environment")
+    keys = {"enabled", "unilateral", "offset", "stiffness_x", "stiffness_y", "damping_x"}
+    r.check_keys(env, "environment", keys | {"damping_y"})
+    enabled = _flag(r, env, "environment.enabled", "enabled")
+    zero = Sinusoid(0.0, 0.0, 0.0)
+    if not enabled and set(env) == {"enabled"}:
+        return EnvironmentSpec(False, (zero, zero), (zero, zero), False, np.zeros(2))
+    unilateral = _flag(r, env, "environment.unilateral", "unilateral")
+    offset = r.vector(env, "environment.offset", "offset", "length", 2, ANY, ("x", "y"))
+    stiffness = tuple(
+        _read_sinusoid(r, env, f"stiffness_{a}", "stiffness", "stiffness") for a in "xy"
+    )
+    damping = tuple(_read_sinusoid(r, env, f"damping_{a}", "damping", "damping") for a in "xy")
+    return EnvironmentSpec(enabled, stiffness, damping, unilateral, offset)
+
+
+# ----------------------------------------------------------------- controller
+def _read_controller(r: Reader, data: Mapping) -> ControllerSpec:
+    c = r.section(data, "controller")
+    parts = {"impedance", "reference_model", "servo", "contour", "tde_feedforward"}
+    r.check_keys(c, "controller", {"architecture"} | parts)
+    architecture = _enum(r, c, "controller.architecture", "architecture", Architecture)
+    pre = "controller."
+    xy = ("x", "y")
+
+    imp = r.section(c, "impedance", pre)
+    w = "controller.impedance"
+    r.check_keys(imp, w, {"mass", "damping", "adaptation_gain"})
+    impedance = ImpedanceSpec(
+        mass=r.vector(imp, f"{w}.mass", "mass", "mass", 2, POSITIVE, xy),
+        damping=r.vector(imp, f"{w}.damping", "damping", "damping", 2, POSITIVE, xy),
+        adaptation_gain=r.quantity(
+            imp, f"{w}.adaptation_gain", "adaptation_gain", "dimensionless", NON_NEGATIVE
+        ),
+    )
+
+    ref = r.section(c, "reference_model", pre)
+    w = "controller.reference_model"
+    r.check_keys(ref, w, {"orientation_kp", "orientation_kd", "inertia_estimate_scale"})
+    reference_model = ReferenceModelSpec(
+        orientation_kp=r.quantity(
+            ref, f"{w}.orientation_kp", "orientation_kp", "per_second_squared", POSITIVE
+        ),
+        orientation_kd=r.quantity(
+            ref, f"{w}.orientation_kd", "orientation_kd", "per_second", POSITIVE
+        ),
+        inertia_estimate_scale=r.quantity(
+            ref, f"{w}.inertia_estimate_scale", "inertia_estimate_scale", "dimensionless", POSITIVE
+        ),
+    )
+
+    sv = r.section(c, "servo", pre)
+    w = "controller.servo"
+    gains = {"proportional_gain", "integral_gain", "feedforward_gain", "leak_constant"}
+    r.check_keys(sv, w, {"kind"} | gains)
+    servo = ServoSpec(
+        kind=_enum(r, sv, f"{w}.kind", "kind", ServoKind),
+        proportional_gain=r.vector(
+            sv, f"{w}.proportional_gain", "proportional_gain", "gain_v_per_m", 3, POSITIVE, JOINTS
+        ),
+        integral_gain=r.vector(
+            sv, f"{w}.integral_gain", "integral_gain", "gain_v_per_m_s", 3, POSITIVE, JOINTS
+        ),
+        feedforward_gain=r.vector(
+            sv, f"{w}.feedforward_gain", "feedforward_gain", "time_squared", 3, NON_NEGATIVE, JOINTS
+        ),
+        leak_constant=r.quantity(
+            sv, f"{w}.leak_constant", "leak_constant", "speed_squared", POSITIVE
+        ),
+    )
+
+    co = r.section(c, "contour", pre)
+    w = "controller.contour"
+    r.check_keys(co, w, {"enabled", "weights"})
+    contour = ContourSpec(
+        enabled=_flag(r, co, f"{w}.enabled", "enabled"),
+        weights=r.vector(
+            co, f"{w}.weights", "weights", "dimensionless", 2, NON_NEGATIVE, ("W1", "W2")
+        ),
+    )
+
+    ff = r.section(c, "tde_feedforward", pre)
+    w = "controller.tde_feedforward"
+    r.check_keys(ff, w, {"enabled", "inertia_estimate_scale"})
+    tde_feedforward = TdeFeedforwardSpec(
+        enabled=_flag(r, ff, f"{w}.enabled", "enabled"),
+        inertia_estimate_scale=r.quantity(
+            ff, f"{w}.inertia_estimate_scale", "inertia_estimate_scale", "dimensionless", POSITIVE
+        ),
+    )
+    return ControllerSpec(architecture, impedance, reference_model, servo, contour, tde_feedforward)
+
+
+# ----------------------------------------------------------------- reach of the task
+def _samples(points: np.ndarray) -> list[tuple[np.ndarray, str]]:
+    """The vertices first, then points along each segment at _SAMPLE_SPACING or finer, labelled."""
+    out = [(p, f"vertex {i + 1}") for i, p in enumerate(points)]
+    for i in range(len(points) - 1):
+        a, b = points[i], points[i + 1]
+        n = max(2, math.ceil(float(np.hypot(*(b - a))) / _SAMPLE_SPACING))
+        for k in range(1, n):
+            out.append((a + (b - a) * k / n, f"segment {i + 1}-{i + 2}, {100 * k / n:.0f} % along"))
+    return out
+
+
+def _check_reach(
+    r: Reader, machine: Machine, path: PathSpec, env: EnvironmentSpec, desired: np.ndarray
+) -> None:
+    """Every sample of the path (and of the path shifted as the run will shift it) must have an
+    inverse kinematics solution within the declared joint ranges and strokes."""
+    shifts = [(np.zeros(2), "reference path")]
+    if env.enabled and np.any(env.offset != 0.0):
+        shifts.append((env.offset.copy(), "environment surface (path + environment.offset)"))
+    if env.enabled and np.any(desired != 0.0):
+        k_mean = np.array([s.offset for s in env.stiffness])  # > 0, checked when read
+        shifts.append(
+            (
+                env.offset + desired / k_mean,
+                "force loop's rest position (path + environment.offset + F_d/K_e, K_e the "
+                "stiffness offsets)",
+            )
+        )
+    gamma = path.orientation
+    for shift, what in shifts:
+        for point, label in _samples(path.points):
+            x, y = point + shift
+            problem = _reach_problem(machine, float(x), float(y), gamma)
+            if problem:
+                raise r.fail(
+                    "path.points",
+                    f"the {what} at ({x:.3f}, {y:.3f}) m ({label}, bucket angle "
+                    f"{math.degrees(gamma):g} deg) {problem}",
+                )
+
+
+def _reach_problem(machine: Machine, x: float, y: float, gamma: float) -> str:
+    """What stops the machine from putting its tip at (x, y, gamma); '' when it can."""
+    try:
+        q = kinematics.inverse(machine, x, y, gamma)
+    except kinematics.UnreachableError as exc:
+        return f"cannot be reached: {exc}"
+    for i, j in enumerate(JOINTS):
+        lo, hi = machine.joint_min[i], machine.joint_max[i]
+        if not lo <= q[i] <= hi:
+            return (
+                f"needs {j} angle {math.degrees(q[i]):.2f} deg, outside the declared range "
+                f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
+            )
+    try:
+        strokes = linkage.stroke(machine, q)
+    except ValueError as exc:
+        return f"cannot be reached: {exc}"
+    for i, j in enumerate(JOINTS):
+        if not 0.0 <= strokes[i] <= machine.stroke_max[i]:
+            return (
+                f"needs {j} stroke {strokes[i] * 1e3:.1f} mm, outside [0, "
+                f"{machine.stroke_max[i] * 1e3:g}] mm"
+            )
+    return ""
+
+
+# ------------------------------------------------------------------------------------ editing
+@dataclass(frozen=True)
+class _Leaf:
+    value: Any
+
+
+def _replace_tree(obj: Any, tree: Mapping[str, Any], where: str, prefix: str) -> Any:
+    names = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
+    if isinstance(obj, Scenario):
+        names = [n for n in names if n not in ("source", "sources")]
+    updates = {}
+    for name, sub in tree.items():
+        key = f"{prefix}{name}"
+        if name not in names:
+            raise ScenarioError(f"{where}: {key}: unknown field; fields: {', '.join(names)}")
+        if isinstance(sub, _Leaf):
+            updates[name] = sub.value
+        else:
+            current = getattr(obj, name)
+            if not dataclasses.is_dataclass(current):
+                raise ScenarioError(f"{where}: {key}: has no fields to set (it is a value)")
+            updates[name] = _replace_tree(current, sub, where, f"{key}__")
+    if isinstance(obj, Scenario) and "machine" in updates:
+        if not isinstance(updates["machine"], (str, Path)):
+            raise ScenarioError(
+                f"{where}: machine: give a machine name or file path; change machine values with "
+                'with_value("machine.<section>.<key>", value)'
+            )
+        updates["machine"] = obj.machine  # the name is written into the file below
+    try:
+        return dataclasses.replace(obj, **updates)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def _leaf_paths(tree: Mapping[str, Any], prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    out = []
+    for name, sub in tree.items():
+        if isinstance(sub, _Leaf):
+            out.append((*prefix, name))
+        else:
+            out.extend(_leaf_paths(sub, (*prefix, name)))
+    return out
+
+
+def _get_path(obj: Any, path: tuple[str, ...]) -> Any:
+    for name in path:
+        obj = getattr(obj, name)
+    return obj
+
+
+# Dataclass field path -> (TOML key path, unit kind or value type) for the leaves.
+_FIELD_TOML: dict[tuple[str, ...], tuple[tuple[str, ...], str]] = {
+    ("name",): (("name",), "text"),
+    ("description",): (("description",), "text"),
+    ("timing", "duration"): (("timing", "duration"), "time"),
+    ("timing", "control_period"): (("timing", "control_period"), "time"),
+    ("timing", "plant_step"): (("timing", "plant_step"), "time"),
+    ("path", "kind"): (("path", "kind"), "enum"),
+    ("path", "points"): (("path", "points"), "length"),
+    ("path", "start_time"): (("path", "start_time"), "time"),
+    ("path", "end_time"): (("path", "end_time"), "time"),
+    ("path", "orientation"): (("path", "orientation"), "angle"),
+    ("stroke_step", "joint"): (("stroke_step", "joint"), "joint"),
+    ("stroke_step", "size"): (("stroke_step", "size"), "length"),
+    ("stroke_step", "time"): (("stroke_step", "time"), "time"),
+    ("stroke_step", "pose"): (("stroke_step", "pose"), "angle"),
+    ("environment", "enabled"): (("environment", "enabled"), "bool"),
+    ("environment", "unilateral"): (("environment", "unilateral"), "bool"),
+    ("environment", "offset"): (("environment", "offset"), "length"),
+    ("environment", "stiffness"): (("environment", "stiffness"), "sinusoids:stiffness"),
+    ("environment", "damping"): (("environment", "damping"), "sinusoids:damping"),
+    ("desired_force",): (("force", "desired"), "force"),
+    ("controller", "architecture"): (("controller", "architecture"), "enum"),
+    ("controller", "impedance", "mass"): (("controller", "impedance", "mass"), "mass"),
+    ("controller", "impedance", "damping"): (("controller", "impedance", "damping"), "damping"),
+    ("controller", "impedance", "adaptation_gain"): (
+        ("controller", "impedance", "adaptation_gain"),
+        "dimensionless",
+    ),
+    ("controller", "reference_model", "orientation_kp"): (
+        ("controller", "reference_model", "orientation_kp"),
+        "per_second_squared",
+    ),
+    ("controller", "reference_model", "orientation_kd"): (
+        ("controller", "reference_model", "orientation_kd"),
+        "per_second",
+    ),
+    ("controller", "reference_model", "inertia_estimate_scale"): (
+        ("controller", "reference_model", "inertia_estimate_scale"),
+        "dimensionless",
+    ),
+    ("controller", "servo", "kind"): (("controller", "servo", "kind"), "enum"),
+    ("controller", "servo", "proportional_gain"): (
+        ("controller", "servo", "proportional_gain"),
+        "gain_v_per_m",
+    ),
+    ("controller", "servo", "integral_gain"): (
+        ("controller", "servo", "integral_gain"),
+        "gain_v_per_m_s",
+    ),
+    ("controller", "servo", "feedforward_gain"): (
+        ("controller", "servo", "feedforward_gain"),
+        "time_squared",
+    ),
+    ("controller", "servo", "leak_constant"): (
+        ("controller", "servo", "leak_constant"),
+        "speed_squared",
+    ),
+    ("controller", "contour", "enabled"): (("controller", "contour", "enabled"), "bool"),
+    ("controller", "contour", "weights"): (("controller", "contour", "weights"), "dimensionless"),
+    ("controller", "tde_feedforward", "enabled"): (
+        ("controller", "tde_feedforward", "enabled"),
+        "bool",
+    ),
+    ("controller", "tde_feedforward", "inertia_estimate_scale"): (
+        ("controller", "tde_feedforward", "inertia_estimate_scale"),
+        "dimensionless",
+    ),
+}
+_DELETE = object()
+
+
+def _si_unit(kind: str) -> str:
+    return next(u for u, factor in UNITS[kind].items() if factor == 1.0)
+
+
+def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tuple[str, ...], Any]]:
+    """The TOML (key path, value) edits that write the field at ``path`` with ``value`` (SI)."""
+    if path == ("stroke_step",) and value is None:
+        return [(("stroke_step",), _DELETE)]
+    if path == ("environment",) and not value.enabled and value.stiffness[0].offset == 0.0:
+        # free space as read from a file that gives only ``enabled = false``
+        others = ("unilateral", "offset", "stiffness_x", "stiffness_y", "damping_x", "damping_y")
+        return [(("environment", "enabled"), False)] + [
+            (("environment", k), _DELETE) for k in others
+        ]
+    if dataclasses.is_dataclass(value) and not isinstance(value, Sinusoid):
+        out = []
+        for f in dataclasses.fields(value):
+            sub = getattr(value, f.name)
+            if path == ("path",) and value.kind is PathKind.STROKE_STEP and f.name != "kind":
+                out.append(((*path, f.name), _DELETE))  # a stroke step's [path] has only kind
+                continue
+            out.extend(_fragments((*path, f.name), sub, where))
+        return out
+    if path not in _FIELD_TOML:
+        raise ScenarioError(f"{where}: {'__'.join(path)}: cannot be written to a scenario file")
+    toml_path, kind = _FIELD_TOML[path]
+    if kind.startswith("sinusoids:"):
+        unit = _si_unit(kind.split(":")[1])
+        out = []
+        for axis, s in zip("xy", value, strict=True):
+            key = (*toml_path[:-1], f"{toml_path[-1]}_{axis}")
+            table = {
+                "offset": float(s.offset),
+                "amplitude": float(s.amplitude),
+                "angular_frequency": float(s.angular_frequency),
+                "unit": unit,
+            }
+            out.append((key, table))
+        return out
+    if kind == "text":
+        return [(toml_path, value)]
+    if kind == "bool":
+        return [(toml_path, bool(value))]
+    if kind == "enum":
+        return [(toml_path, value.value if isinstance(value, enum.Enum) else value)]
+    if kind == "joint":
+        return [(toml_path, JOINTS[value] if isinstance(value, (int, np.integer)) else value)]
+    number = np.asarray(value, dtype=float).tolist()
+    return [(toml_path, {"value": number, "unit": _si_unit(kind)})]
+
+
+def _set_toml(data: dict, path: tuple[str, ...], value: Any, by: str) -> None:
+    node = data
+    for part in path[:-1]:
+        node = node.setdefault(part, {})
+    key = path[-1]
+    if value is _DELETE:
+        node.pop(key, None)
+        return
+    if isinstance(value, dict) and "value" in value:
+        old = node.get(key)
+        note = f"set by {by}"
+        if isinstance(old, Mapping) and "value" in old:
+            note += f" (was {old['value']!r} {old.get('unit', '')})"
+        value = {**value, "source": note}
+    node[key] = value
+
+
+def _plain(value: Any) -> Any:
+    """A TOML-ready value: enums to their text, arrays to lists, paths to text."""
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str) -> None:
+    """Set ``data[parts]`` in place: a quantity takes the value in its unit; the key must exist."""
+    node: Any = data
+    for i, part in enumerate(parts):
+        parent = ".".join(parts[:i]) or "the file"
+        if not isinstance(node, Mapping):
+            raise ScenarioError(f"{where}: {key}: unknown key; {parent} is a value, not a table")
+        if part not in node:
+            optional = {"description"} if i == 0 else set()
+            if part in optional and i == len(parts) - 1:
+                node[part] = value
+                return
+            keys = ", ".join(node) if node else "(none)"
+            raise ScenarioError(f"{where}: {key}: unknown key; keys of {parent}: {keys}")
+        if i == len(parts) - 1:
+            target = node[part]
+            if isinstance(target, Mapping) and "value" in target:
+                entry, leaf = target, "value"
+            elif isinstance(target, Mapping):
+                raise ScenarioError(
+                    f"{where}: {key}: is a table; set one of its keys: {', '.join(target)}"
+                )
+            else:
+                entry, leaf = node, part
+            old = entry[leaf]
+            entry[leaf] = value
+            if "unit" in entry and leaf != "source":  # a quantity or sinusoid: its reason changes
+                was = f"was {old!r} {entry['unit']}" if leaf == "value" else f"{leaf} was {old!r}"
+                entry["source"] = f"set by Scenario.with_value ({was})"
+            return
+        node = node[part]
+
+
+def _override_machine(
+    data: dict, parts: list[str], value: Any, key: str, where: str, file: _File | None
+) -> None:
+    """Record ``machine.<section>.<key> = value`` (in the machine file's unit) in
+    ``[machine_overrides]``."""
+    assert file is not None
+    r = Reader(where, ScenarioError, source_required=False)
+    path = _machine_file(r, str(data.get("machine", "")), file.folder)
+    _, machine_data = load_toml(path, ScenarioError, "machine")
+    overrides = data.get("machine_overrides", {})
+    _apply_overrides(r, machine_data, overrides, "machine_overrides", str(path))
+    node: Any = machine_data
+    for i, part in enumerate(parts):
+        parent = "machine." + ".".join(parts[:i]) if i else "machine"
+        if not isinstance(node, Mapping) or part not in node or "value" in node:
+            keys = ", ".join(node) if isinstance(node, Mapping) else "(a value)"
+            raise ScenarioError(f"{where}: {key}: unknown key; keys of {parent}: {keys}")
+        node = node[part]
+    if not isinstance(node, Mapping) or "value" not in node:
+        keys = ", ".join(node) if isinstance(node, Mapping) else ""
+        raise ScenarioError(
+            f"{where}: {key}: not a value of machine file {path}; set one of its keys: {keys}"
+        )
+    table = data.setdefault("machine_overrides", {})
+    for part in parts[:-1]:
+        table = table.setdefault(part, {})
+    table[parts[-1]] = {
+        "value": value,
+        "unit": node["unit"],
+        "source": f"set by Scenario.with_value (was {node['value']!r} {node['unit']})",
+    }
+
+
+# ------------------------------------------------------------------------------------ TOML text
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _toml_string(text: str) -> str:
+    # JSON escapes the control characters U+0000-U+001F; TOML also forbids a raw DEL.
+    return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
+def _toml_key(key: str) -> str:
+    return key if _BARE_KEY.fullmatch(key) else _toml_string(key)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        items = ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items())
+        return "{ " + items + " }" if items else "{}"
+    raise TypeError(f"cannot write {value!r} ({type(value).__name__}) to TOML")
+
+
+def _render_toml(data: Mapping[str, Any]) -> str:
+    """TOML text of a parsed scenario (tables as [sections], quantities inline)."""
+    lines: list[str] = []
+
+    def is_section(value: Any, top: bool) -> bool:
+        return isinstance(value, Mapping) and (
+            top or any(isinstance(v, Mapping) for v in value.values())
+        )
+
+    def emit(table: Mapping[str, Any], prefix: str) -> None:
+        top = not prefix
+        simple = [(k, v) for k, v in table.items() if not is_section(v, top)]
+        sections = [(k, v) for k, v in table.items() if is_section(v, top)]
+        if prefix:
+            lines.append("")
+            lines.append(f"[{prefix}]")
+        for k, v in simple:
+            lines.append(f"{_toml_key(k)} = {_toml_value(_plain(v))}")
+        for k, v in sections:
+            emit(v, f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k))
+
+    emit(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"

@@ -1,0 +1,295 @@
+"""The multi-rate closed loop: controller every delta, plant RK4 substeps of h, command held.
+
+``simulate(scenario)`` builds the controller of the scenario (:mod:`excavsim.control.cascade`),
+precomputes the task references at every tick, starts the machine at rest at the path's first
+point with its holding pressures, and runs the loop. Two implementations of the controller tick:
+the readable Python reference (``Backend.REFERENCE``, :func:`excavsim.control.cascade.step`) and the
+compiled twin (``Backend.COMPILED``, :mod:`excavsim._loop`); both drive the same compiled plant
+core, and ``tests/test_closed_loop.py`` holds them equal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from excavsim.control import cascade, impedance, servo, tde
+from excavsim.machine import JOINTS
+from excavsim.model import _core, dynamics, kinematics, linkage, plant
+from excavsim.model.plant import Backend
+from excavsim.open_loop import substeps
+from excavsim.result import Result
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """Everything a run needs, derived from a scenario once (SI)."""
+
+    scenario: object
+    params: cascade.CascadeParams
+    t: np.ndarray  # (N,) tick times [s]
+    n_sub: int
+    ref_position: np.ndarray  # (N, 2) X_r
+    ref_velocity: np.ndarray  # (N, 2)
+    ref_acceleration: np.ndarray  # (N, 2)
+    direction: np.ndarray  # (N, 2) (C_x, C_y) per tick
+    env_position: np.ndarray  # (N, 2) X_e = X_r + offset
+    env_velocity: np.ndarray  # (N, 2)
+    stroke_ref: np.ndarray  # (N, 3) stroke references (stroke mode), else NaN
+    orientation: float
+    x0: np.ndarray  # (18,) initial plant state
+    u0: np.ndarray  # (3,) holding command [V]
+    contact_params: np.ndarray  # flat contact array of the compiled core
+
+
+def build(scenario) -> Setup:
+    """Derive the controller parameters, references and the initial state of a scenario."""
+    from excavsim.scenario import Architecture, PathKind, ServoKind
+
+    m = scenario.machine
+    timing = scenario.timing
+    n_sub = substeps(timing.control_period, timing.plant_step)
+    delta = timing.control_period
+    n = int(math.floor(timing.duration / delta + 1e-9))
+    t = np.arange(n) * delta
+    ctrl = scenario.controller
+    contact = scenario.contact()
+    cartesian = scenario.path.kind is not PathKind.STROKE_STEP
+
+    if cartesian:
+        path = scenario.path_object()
+        orientation = scenario.path.orientation
+        ref_position = np.asarray(path.position(t), dtype=float).reshape(n, 2)
+        ref_velocity = np.asarray(path.velocity(t), dtype=float).reshape(n, 2)
+        ref_acceleration = np.asarray(path.acceleration(t), dtype=float).reshape(n, 2)
+        tangent = np.asarray(path.tangent(t), dtype=float).reshape(n, 2)
+        direction = np.column_stack([tangent[:, 1], tangent[:, 0]])  # C_x = t_y, C_y = t_x (Eq. 16)
+        q0 = kinematics.inverse(m, ref_position[0, 0], ref_position[0, 1], orientation)
+        stroke_ref = np.full((n, 3), np.nan)
+    else:
+        step_spec = scenario.stroke_step
+        orientation = math.nan
+        ref_position = ref_velocity = ref_acceleration = np.zeros((n, 2))
+        direction = np.zeros((n, 2))
+        q0 = np.asarray(step_spec.pose, dtype=float)
+        stroke_ref = np.tile(linkage.stroke(m, q0), (n, 1))
+        stroke_ref[t >= step_spec.time - 1e-12, step_spec.joint] += step_spec.size
+    offset = np.asarray(scenario.environment.offset, dtype=float)
+    env_position = ref_position + offset
+    env_velocity = ref_velocity.copy()
+
+    x0 = plant.holding_state(m, q0)
+    u0 = plant.holding_command(m, x0)
+    sv = ctrl.servo
+    leak = math.inf if sv.kind is ServoKind.PI else sv.leak_constant
+    servo_params = servo.StrokeServoParams(
+        sv.proportional_gain, sv.integral_gain, sv.feedforward_gain, leak, delta, m.max_command
+    )
+    imp = ctrl.impedance
+    d_q0 = dynamics.mass_matrix(m, q0)
+    model_tde = tde.TimeDelayParams(
+        tde.scaled_diagonal_estimate(d_q0, ctrl.reference_model.inertia_estimate_scale), delta
+    )
+    ff = ctrl.tde_feedforward
+    feedforward_tde = (
+        tde.TimeDelayParams(tde.scaled_diagonal_estimate(d_q0, ff.inertia_estimate_scale), delta)
+        if ff.enabled
+        else None
+    )
+    architecture = (
+        cascade.Architecture.PAPER
+        if ctrl.architecture is Architecture.PAPER
+        else cascade.Architecture.HYDRAULIC
+    )
+    params = cascade.CascadeParams(
+        machine=m,
+        architecture=architecture,
+        period=delta,
+        plant_step=timing.plant_step,
+        impedance=impedance.ImpedanceParams(imp.mass, imp.damping, imp.adaptation_gain, delta),
+        desired_force=np.asarray(scenario.desired_force, dtype=float),
+        servo=servo_params,
+        contour_weights=np.asarray(
+            ctrl.contour.weights if ctrl.contour.enabled else (0.0, 0.0), dtype=float
+        ),
+        orientation_kp=ctrl.reference_model.orientation_kp,
+        orientation_kd=ctrl.reference_model.orientation_kd,
+        model_tde=model_tde,
+        feedforward_tde=feedforward_tde,
+        contact=contact,
+        cartesian=cartesian,
+    )
+    return Setup(
+        scenario=scenario,
+        params=params,
+        t=t,
+        n_sub=n_sub,
+        ref_position=ref_position,
+        ref_velocity=ref_velocity,
+        ref_acceleration=ref_acceleration,
+        direction=direction,
+        env_position=env_position,
+        env_velocity=env_velocity,
+        stroke_ref=stroke_ref,
+        orientation=orientation,
+        x0=x0,
+        u0=u0,
+        contact_params=plant.contact_params(contact),
+    )
+
+
+# Per-tick controller outputs recorded by both loops, in this column order.
+OUTPUT_COLUMNS = (
+    [f"u_{j}" for j in JOINTS]
+    + [f"stroke_ref_{j}" for j in JOINTS]
+    + [f"stroke_rate_ref_{j}" for j in JOINTS]
+    + [f"stroke_acc_ref_{j}" for j in JOINTS]
+    + [f"joint_ref_{j}" for j in JOINTS]
+    + ["command_x", "command_y", "servo_contour_error", "adaptive_w_x", "adaptive_w_y"]
+    + ["model_force_x", "model_force_y", "force_x", "force_y"]
+)
+
+
+def run_reference(setup: Setup):
+    """The loop with the Python controller (cascade.step) and the compiled plant core.
+
+    Returns (states (N+1, 18), outputs (N, len(OUTPUT_COLUMNS)), status, where, ticks done).
+    """
+    params = setup.params
+    m = params.machine
+    P = plant.compiled_params(m)
+    E = setup.contact_params
+    n = len(setup.t)
+    states = np.zeros((n + 1, plant.STATE_SIZE))
+    outputs = np.full((n, len(OUTPUT_COLUMNS)), np.nan)
+    x = setup.x0.copy()
+    states[0] = x
+    state = cascade.init(params, x[plant.THETA], setup.u0, x[plant.P_HEAD], x[plant.P_ROD])
+    work = np.zeros((6, plant.STATE_SIZE))
+    h = params.plant_step
+    for k in range(n):
+        t = setup.t[k]
+        force = contact_force(P, E, x, t, setup.env_position[k], setup.env_velocity[k])
+        meas = cascade.Measurement(
+            t, x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
+        )
+        ref = cascade.Reference(
+            setup.ref_position[k],
+            setup.ref_velocity[k],
+            setup.ref_acceleration[k],
+            setup.orientation,
+            setup.direction[k, 0],
+            setup.direction[k, 1],
+            setup.env_position[k],
+            setup.env_velocity[k],
+            setup.stroke_ref[k],
+        )
+        try:
+            out, state = cascade.step(params, state, meas, ref)
+        except kinematics.UnreachableError:
+            return states[: k + 2], outputs[: k + 1], _core.UNREACHABLE, -1, k + 1
+        outputs[k] = np.concatenate(
+            [
+                out.u,
+                out.stroke_ref,
+                out.stroke_rate_ref,
+                out.stroke_acc_ref,
+                out.joint_ref,
+                out.command_tip,
+                [out.servo_contour_error],
+                out.adaptive_w,
+                out.model_force,
+                force,
+            ]
+        )
+        status, where, _ = _core.rk4_advance(
+            P, E, x, out.u, t, h, setup.n_sub, setup.env_position[k], setup.env_velocity[k], work
+        )
+        states[k + 1] = x
+        if status != _core.OK:
+            return states[: k + 2], outputs[: k + 1], status, where, k + 1
+    return states, outputs, _core.OK, -1, n
+
+
+def contact_force(P, E, x, t, env_position, env_velocity) -> np.ndarray:
+    """Contact force (2,) of the plant's tip on the environment at state ``x`` (Eq. 24) [N]."""
+    out = np.zeros(2)
+    _core.contact_force(P, E, x, t, env_position, env_velocity, out)
+    return out
+
+
+def simulate(scenario, backend: Backend = Backend.REFERENCE) -> Result:
+    """Run a scenario's closed loop; every signal recorded at every control tick, with units.
+
+    A run that leaves the valid range (NaN, a cylinder end stop, a pressure above relief) stops
+    there: ``result.stop`` says when, where and why, and the record ends at that tick.
+    """
+    setup = build(scenario)
+    if backend is Backend.COMPILED:
+        from excavsim import _loop
+
+        states, outputs, status, where, ticks = _loop.run(setup)
+    else:
+        states, outputs, status, where, ticks = run_reference(setup)
+    return assemble(setup, states, outputs, status, where, ticks, backend)
+
+
+def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:
+    """Build the Result of a run from its recorded arrays."""
+    from excavsim.open_loop import plant_signals
+
+    m = setup.params.machine
+    t = setup.t[:ticks]
+    rec = states[:ticks]  # the state at each tick, before its command acts
+    out = outputs[:ticks]
+    stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, states[ticks])
+    u = out[:, 0:3]
+    signals, units = plant_signals(m, rec, u, None, t, None)
+    names = OUTPUT_COLUMNS
+    unit_of = {
+        "u": "V",
+        "stroke_ref": "m",
+        "stroke_rate_ref": "m/s",
+        "stroke_acc_ref": "m/s^2",
+        "joint_ref": "rad",
+    }
+    for col, name in enumerate(names):
+        if name.startswith("u_"):
+            continue
+        prefix = name.rsplit("_", 1)[0]
+        if prefix in unit_of:
+            unit = unit_of[prefix]
+        elif name.startswith(("command_", "servo_contour")):
+            unit = "m"
+        elif name.startswith("adaptive_w"):
+            unit = "m/s"
+        else:
+            unit = "N"
+        signals[name] = np.ascontiguousarray(out[:, col])
+        units[name] = unit
+    for axis, i in (("x", 0), ("y", 1)):
+        signals[f"ref_{axis}"] = setup.ref_position[:ticks, i].copy()
+        signals[f"env_{axis}"] = setup.env_position[:ticks, i].copy()
+        signals[f"desired_force_{axis}"] = np.full(ticks, setup.params.desired_force[i])
+        units[f"ref_{axis}"] = units[f"env_{axis}"] = "m"
+        units[f"desired_force_{axis}"] = "N"
+    if setup.params.cartesian:
+        path = setup.scenario.path_object()
+        tip = np.column_stack([signals["tip_x"], signals["tip_y"]])
+        signals["contour_error"] = np.asarray(path.contour_error(tip), dtype=float).reshape(-1)
+        units["contour_error"] = "m"
+    return Result(
+        t=t,
+        signals=signals,
+        units=units,
+        stop=stop,
+        meta={
+            "scenario": setup.scenario.name,
+            "architecture": setup.params.architecture.value,
+            "plant_step": setup.params.plant_step,
+            "control_period": setup.params.period,
+            "backend": backend.value,
+        },
+    )

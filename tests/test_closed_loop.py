@@ -1,0 +1,87 @@
+"""The closed loop: the compiled loop equals the readable reference, records every signal with its
+unit, and stops with a reason when it leaves the valid range."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from excavsim.model.plant import Backend
+from excavsim.scenario import load_scenario
+from excavsim.simulate import simulate
+
+
+def _short(name: str, duration: float, **changes):
+    s = load_scenario(name)
+    if s.stroke_step is None:
+        s = s.with_value("path.end_time", duration)
+    s = s.with_value("timing.duration", duration)
+    for key, value in changes.items():
+        s = s.with_value(key.replace("__", "."), value)
+    return s
+
+
+CASES = {
+    "paper": ("paper-levelling", {}),
+    "hydraulic": ("hydraulic-levelling", {}),
+    "hydraulic-tde-feedforward": (
+        "hydraulic-levelling",
+        {"controller__tde_feedforward__enabled": True, "controller__servo__feedforward_gain": [0.0, 0.0, 0.0]},
+    ),
+    "stroke-step-npi": ("step-arm", {}),
+    "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_compiled_loop_equals_reference(case):
+    name, changes = CASES[case]
+    scenario = _short(name, 1.5, **changes)
+    fast = simulate(scenario, Backend.COMPILED)
+    slow = simulate(scenario, Backend.REFERENCE)
+    assert fast.ok and slow.ok, (fast.stop, slow.stop)
+    assert fast.names() == slow.names()
+    for signal in fast.names():
+        a, b = fast[signal], slow[signal]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), signal
+        finite = np.isfinite(b)
+        if finite.any():
+            scale = max(1e-3, float(np.max(np.abs(b[finite]))))
+            assert np.max(np.abs(a[finite] - b[finite])) <= 1e-9 * scale, signal
+    assert np.ptp(fast["stroke_arm"]) > 1e-3  # the run did something
+
+
+def test_every_signal_has_a_unit_and_the_full_length():
+    result = simulate(_short("paper-levelling", 1.0), Backend.COMPILED)
+    n = len(result.t)
+    assert n == 250
+    for name in result.names():
+        assert name in result.units, name
+        assert result[name].shape == (n,), name
+    for name in ("tip_x", "ref_y", "contour_error", "force_y", "model_force_y", "desired_force_x",
+                 "adaptive_w_y", "stroke_ref_boom", "p_head_arm", "u_bucket", "command_x"):
+        assert name in result.signals
+
+
+def test_exports_round_trip(tmp_path):
+    import pyarrow.parquet as pq
+
+    result = simulate(_short("step-boom", 0.6), Backend.COMPILED)
+    csv_path = result.to_csv(tmp_path / "run.csv")
+    header = csv_path.read_text().splitlines()[0]
+    assert header.startswith("t [s],") and "stroke_boom [m]" in header
+    table = pq.read_table(result.to_parquet(tmp_path / "run.parquet"))
+    assert np.allclose(table.column("stroke_boom").to_numpy(), result["stroke_boom"])
+    assert table.schema.field("p_head_boom").metadata[b"unit"] == b"Pa"
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_unstable_force_loop_stops_with_a_reason():
+    """Mode A with the paper's eta = 0.2 is unstable (Routh: eta < 0.019); the run must stop."""
+    scenario = _short("hydraulic-levelling", 6.0, controller__impedance__adaptation_gain=0.2)
+    for backend in (Backend.COMPILED, Backend.REFERENCE):
+        result = simulate(scenario, backend)
+        assert not result.ok
+        assert result.t[-1] < 6.0
+        assert "simulation stopped at t = " in result.stop.message
+        assert result.stop.where
