@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
+from excavsim.control.cascade import Architecture
 from excavsim.machine import JOINTS, Machine, MachineError, builtin_machines
 from excavsim.model import kinematics, linkage
 from excavsim.model.environment import Sinusoid, SpringDamper
@@ -50,13 +51,6 @@ _MULTIPLE_TOLERANCE = 1e-9
 
 class ScenarioError(ValueError):
     """A scenario file or value that cannot describe a run; one line naming the dotted key."""
-
-
-class Architecture(enum.Enum):
-    """Where the force loop closes (spec section 4)."""
-
-    PAPER = "paper"  # Mode B: impedance on a rigid-body reference model the plant tracks
-    HYDRAULIC = "hydraulic"  # Mode A: admittance through the hydraulic plant
 
 
 class ServoKind(enum.Enum):

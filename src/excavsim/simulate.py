@@ -46,7 +46,7 @@ class Setup:
 
 def build(scenario) -> Setup:
     """Derive the controller parameters, references and the initial state of a scenario."""
-    from excavsim.scenario import Architecture, PathKind, ServoKind
+    from excavsim.scenario import PathKind, ServoKind
 
     m = scenario.machine
     timing = scenario.timing
@@ -98,11 +98,7 @@ def build(scenario) -> Setup:
         if ff.enabled
         else None
     )
-    architecture = (
-        cascade.Architecture.PAPER
-        if ctrl.architecture is Architecture.PAPER
-        else cascade.Architecture.HYDRAULIC
-    )
+    architecture = ctrl.architecture
     params = cascade.CascadeParams(
         machine=m,
         architecture=architecture,
