@@ -162,6 +162,18 @@ def free_space() -> np.ndarray:
 
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+# inlined into its callers at numba level (a call with 17 scalar arguments measured slower)
+_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+@_jit
+def _tanh(z):
+    # tanh through one exp (about twice as fast as libm's tanh here; equal to ~1e-16 absolute)
+    if z > 20.0:
+        return 1.0
+    if z < -20.0:
+        return -1.0
+    return 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
 
 
 @_jit
@@ -218,7 +230,7 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
     return length, (cu * ndu + cv * ndv) / length
 
 
-@_jit
+@_jit_inline
 def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed):
     """Joint accelerations of Eq. (3), D qdd = tau - h - G - J_xy^T F_e, from sines/cosines.
 
@@ -395,7 +407,7 @@ def derivative(P, E, x, u, t, xe, xed, dx):
             p1 * a1
             - p2 * a2
             - P[VISCOUS + i] * xpd
-            - P[COULOMB + i] * math.tanh(xpd / P[FRICTION_VELOCITY + i])
+            - P[COULOMB + i] * _tanh(xpd / P[FRICTION_VELOCITY + i])
         )
         if i == 0:
             tau1 = rr * force
