@@ -53,7 +53,9 @@ print(time.perf_counter() - t0)
 
 def _startup_seconds(cache_dir: str) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run([sys.executable, "-c", _STARTUP], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _STARTUP], env=env, capture_output=True, text=True, check=True
+    )
     return float(out.stdout.strip().splitlines()[-1])
 
 
@@ -94,9 +96,14 @@ def main() -> dict:
 
     # numpy reference, same fixed-step RK4, over 1 s (scaled to 10 s)
     t0 = time.perf_counter()
-    ref = simulate_open_loop(machine, u[:250], 1.0, initial_state=x0, backend=plant.Backend.REFERENCE)
+    ref = simulate_open_loop(
+        machine, u[:250], 1.0, initial_state=x0, backend=plant.Backend.REFERENCE
+    )
     reference_rk4 = (time.perf_counter() - t0) * DURATION / 1.0
-    rk4_gap = max(float(np.max(np.abs(ref[f"stroke_{j}"] - result[f"stroke_{j}"][:251]))) for j in ("boom", "arm", "bucket"))
+    rk4_gap = max(
+        float(np.max(np.abs(ref[f"stroke_{j}"] - result[f"stroke_{j}"][:251])))
+        for j in ("boom", "arm", "bucket")
+    )
 
     # scipy LSODA on the reference derivative, restarted at the command step
     t0 = time.perf_counter()

@@ -177,6 +177,15 @@ def _tanh(z):
 
 
 @_jit
+def _coefficient(E, offset, t):
+    # a + b sin(w t) of one contact coefficient: amplitude at offset + 2, frequency at offset + 4
+    amplitude = E[offset + 2]
+    if amplitude == 0.0:
+        return E[offset]
+    return E[offset] + amplitude * math.sin(E[offset + 4] * t)
+
+
+@_jit
 def _orifice(dp, p_lin):
     # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (spec section 1).
     return dp / math.sqrt(abs(dp) + p_lin)
@@ -285,10 +294,10 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
         tip_y = l1 * s1 + l2 * s2 + l3 * s3
         vx = j11 * w1 + j12 * w2 + j13 * w3
         vy = j21 * w1 + j22 * w2 + j23 * w3
-        kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
-        ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
-        bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
-        by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
+        kx = _coefficient(E, C_K0, t)
+        ky = _coefficient(E, C_K0 + 1, t)
+        bx = _coefficient(E, C_B0, t)
+        by = _coefficient(E, C_B0 + 1, t)
         fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
         fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
         if E[C_UNILATERAL] != 0.0:
@@ -435,9 +444,13 @@ def derivative(P, E, x, u, t, xe, xed, dx):
 @_jit
 def check_state(P, x):
     """Return (status, index) for a state: OK, non-finite, end stop or relief (module codes)."""
+    total = 0.0
     for k in range(STATE_SIZE):
-        if not math.isfinite(x[k]):
-            return NON_FINITE, k
+        total += x[k]
+    if not math.isfinite(total):  # a NaN or an infinity anywhere makes the sum non-finite
+        for k in range(STATE_SIZE):
+            if not math.isfinite(x[k]):
+                return NON_FINITE, k
     for i in range(3):
         low_is_zero = P[END_LOW_IS_ZERO + i] != 0.0
         if x[i] < P[END_LOW + i]:
@@ -587,10 +600,10 @@ def contact_force(P, E, x, t, xe, xed, out):
     tip_y = l1 * s1 + l2 * s2 + l3 * s3
     vx = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
     vy = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
-    kx = E[C_K0] + E[C_K1] * math.sin(E[C_KW] * t)
-    ky = E[C_K0 + 1] + E[C_K1 + 1] * math.sin(E[C_KW + 1] * t)
-    bx = E[C_B0] + E[C_B1] * math.sin(E[C_BW] * t)
-    by = E[C_B0 + 1] + E[C_B1 + 1] * math.sin(E[C_BW + 1] * t)
+    kx = _coefficient(E, C_K0, t)
+    ky = _coefficient(E, C_K0 + 1, t)
+    bx = _coefficient(E, C_B0, t)
+    by = _coefficient(E, C_B0 + 1, t)
     fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
     fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
     if E[C_UNILATERAL] != 0.0:

@@ -1,0 +1,323 @@
+"""The command line, thin: parse, call the API, print.
+
+::
+
+    excavsim reproduce [--out DIR] [--quick]      the paper's Section 4: figures, claims, metrics
+    excavsim run SCENARIO [--out DIR] [--format csv|parquet]
+    excavsim scenarios                            the built-in scenarios
+    excavsim show NAME                            a built-in's TOML, to copy and edit
+
+Exit codes: 0 done; 1 a run left the model's valid range (the Stop message is printed); 2 bad input
+(unknown scenario, invalid scenario or machine file, bad option), reported on one line of stderr,
+without a traceback and before any file is written.
+
+A run that stops early writes its truncated record under names that say so,
+``signals.stopped.<ext>`` and ``metrics.stopped.json`` (``"complete": false`` and the Stop message
+inside), never under the names of a complete run.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import os
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+from rich.text import Text
+
+app = typer.Typer(
+    name="excavsim",
+    help="Simulate an electro-hydraulic excavator and the controllers of Reginald & Seo.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+
+EXIT_STOPPED = 1
+EXIT_BAD_INPUT = 2
+
+
+class OutputFormat(enum.Enum):
+    CSV = "csv"
+    PARQUET = "parquet"
+
+
+class BadInput(Exception):
+    """Input the user can fix; reported on one line, exit code 2."""
+
+
+def _stdout() -> Console:
+    return Console(highlight=False)
+
+
+def _stderr() -> Console:
+    return Console(stderr=True, highlight=False)
+
+
+def _one_line(message: object) -> str:
+    return " ".join(str(message).split())
+
+
+def _error(message: object) -> None:
+    sys.stderr.write(f"excavsim: error: {_one_line(message)}\n")
+    sys.stderr.flush()
+
+
+@contextmanager
+def _bad_input():
+    """Turn the library's input errors into :class:`BadInput` (one line, exit 2)."""
+    from excavsim.machine import MachineError
+    from excavsim.scenario import ScenarioError
+
+    try:
+        yield
+    except (ScenarioError, MachineError) as exc:
+        raise BadInput(str(exc)) from None
+
+
+def _fail(exc: BadInput) -> typer.Exit:
+    _error(exc)
+    return typer.Exit(EXIT_BAD_INPUT)
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {out}: exists and is not a directory")
+
+
+def _progress() -> Progress:
+    return Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeElapsedColumn(),
+        console=_stderr(),
+        transient=True,
+    )
+
+
+# --- reproduce ----------------------------------------------------------------------------------
+
+
+@app.command()
+def reproduce(
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Directory for the figures and reports.")
+    ] = Path("out/reproduce"),
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Shortened runs for CI (verdicts labelled quick).")
+    ] = False,
+) -> None:
+    """Run the paper's Section 4: fig05-fig12, claims.md and metrics.json; print the claims."""
+    from excavsim import reproduce as rep
+
+    try:
+        _check_out_dir(out)
+        with _bad_input(), _progress() as bar:
+            task = bar.add_task("reproducing", total=1.0)
+
+            def progress(description: str, fraction: float) -> None:
+                bar.update(task, description=description, completed=fraction)
+
+            report = rep.reproduce(out, quick=quick, progress=progress)
+    except BadInput as exc:
+        raise _fail(exc) from None
+    table = Table(title="Claims of Section 4" + (" (QUICK run)" if report.quick else ""))
+    table.add_column("claim")
+    table.add_column("verdict")
+    table.add_column("key numbers")
+    for claim in report.claims:
+        verdict = Text("holds", style="green") if claim.holds else Text("fails", style="bold red")
+        if report.quick:
+            verdict.append(" (quick)")
+        table.add_row(claim.id, verdict, Text(rep.key_numbers(claim)))
+    console = _stdout()
+    console.print(table)
+    console.print(
+        Text(
+            f"{len(report.files)} files in {out} ({report.backend} backend, "
+            f"{report.elapsed_s:.1f} s); reasons for failing claims in {out / 'claims.md'}"
+        )
+    )
+
+
+# --- run ----------------------------------------------------------------------------------------
+
+
+def _write_json(path: Path, data: object) -> None:
+    tmp = path.with_name(f".{path.name}.part")
+    try:
+        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _metric_rows(m: dict) -> list[tuple[str, str]]:
+    """The few numbers worth printing after a run."""
+    rows: list[tuple[str, str]] = []
+
+    def fmt(value, unit: str) -> str:
+        if value is None or not math.isfinite(value):
+            return "not reached" if value is not None else "n/a"
+        return f"{value:.4g} {unit}"
+
+    if "joint" in m:  # a stroke step
+        rows += [
+            ("cylinder", f"{m['joint']} ({m['step_mm']:g} mm step at {m['step_time_s']:g} s)"),
+            ("2 % settling time", fmt(m["settling_time_2pct_s"], "s")),
+            ("5 % settling time", fmt(m["settling_time_5pct_s"], "s")),
+            ("overshoot", fmt(m["overshoot_pct"], "%")),
+        ]
+        return rows
+    rows.append(("architecture", str(m["architecture"])))
+    if "contour_error_rms_mm" in m:
+        w = m["tracking_window_s"]
+        rows += [
+            (f"RMS contour error [{w[0]:g}, {w[1]:g}] s", fmt(m["contour_error_rms_mm"], "mm")),
+            (
+                f"RMS tracking error |X_r - X| [{w[0]:g}, {w[1]:g}] s",
+                fmt(m["tracking_error_rms_mm"]["norm"], "mm"),
+            ),
+            ("RMS servo contour error", fmt(m["servo_contour_error_rms_mm"], "mm")),
+        ]
+    for name, blocks in m["force"].items():
+        b = blocks["scoring"]
+        if b is None:
+            continue
+        w = b["window_s"]
+        mean = ", ".join(f"{v:.3g}" for v in b["mean_error_N"])
+        rms = ", ".join(f"{v:.3g}" for v in b["rms_error_N"])
+        judged = " (judged)" if name == m["judged_force"] else ""
+        rows.append(
+            (
+                f"{name} force error{judged} [{w[0]:g}, {w[1]:g}] s",
+                f"mean ({mean}) N, RMS ({rms}) N, converged: {'yes' if b['converged'] else 'no'}",
+            )
+        )
+    return rows
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a .toml file.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output directory [default: out/<scenario name>]."),
+    ] = None,
+    fmt: Annotated[
+        OutputFormat, typer.Option("--format", "-f", help="Format of the signals file.")
+    ] = OutputFormat.CSV,
+) -> None:
+    """Run one scenario; write its signals and metrics.json; print the key metrics."""
+    from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
+    from excavsim.scenario import load_scenario
+    from excavsim.simulate import simulate
+
+    try:
+        with _bad_input():
+            sc = load_scenario(scenario)
+        out_dir = out if out is not None else Path("out") / sc.name
+        _check_out_dir(out_dir)
+        backend = default_backend()
+        with _bad_input(), _progress() as bar:
+            bar.add_task(f"simulating {sc.name} ({sc.timing.duration:g} s)", total=None)
+            result = simulate(sc, backend=backend)
+    except BadInput as exc:
+        raise _fail(exc) from None
+    windows = windows_for(sc)
+    m = run_metrics(result, windows)
+    m["backend"] = backend.value
+    m["windows_s"] = {
+        "tracking": list(windows.tracking),
+        "force": list(windows.force),
+        "after_motion": list(windows.after_motion),
+    }
+    suffix = "" if result.ok else ".stopped"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    signals = out_dir / f"signals{suffix}.{fmt.value}"
+    if fmt is OutputFormat.CSV:
+        result.to_csv(signals)
+    else:
+        result.to_parquet(signals)
+    metrics_path = out_dir / f"metrics{suffix}.json"
+    _write_json(metrics_path, jsonable(m))
+    table = Table(title=f"{sc.name}" + ("" if result.ok else " (STOPPED)"))
+    table.add_column("metric")
+    table.add_column("value")
+    for name, value in _metric_rows(m):
+        table.add_row(Text(name), Text(value))
+    console = _stdout()
+    console.print(table)
+    console.print(Text(f"wrote {signals} and {metrics_path}"))
+    if result.stop is not None:
+        _error(result.stop.message)
+        raise typer.Exit(EXIT_STOPPED)
+
+
+# --- scenarios, show ----------------------------------------------------------------------------
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios with their descriptions."""
+    from excavsim.scenario import ScenarioError, builtin_scenarios, load_scenario
+
+    table = Table(title="Built-in scenarios (excavsim show NAME prints one)")
+    table.add_column("name")
+    table.add_column("description")
+    for name in builtin_scenarios():
+        try:
+            description = load_scenario(name).description
+        except ScenarioError as exc:  # a broken built-in should not hide the others
+            description = f"(invalid: {_one_line(exc)})"
+        table.add_row(Text(name), Text(description))
+    _stdout().print(table)
+
+
+@app.command()
+def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")]) -> None:
+    """Print a built-in scenario's TOML, to copy and edit."""
+    from excavsim.scenario import builtin_source
+
+    try:
+        with _bad_input():
+            text = builtin_source(name)
+    except BadInput as exc:
+        raise _fail(exc) from None
+    typer.echo(text, nl=not text.endswith("\n"))
+
+
+# --- entry point --------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point (``excavsim``, ``python -m excavsim``); exits with the command's code.
+
+    Usage errors (unknown command or option, bad option value) are printed on one line of stderr
+    with exit code 2, instead of click's multi-line usage block.
+    """
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(args=argv, prog_name="excavsim", standalone_mode=False)
+    except typer.TyperException as exc:  # click's ClickException and its UsageError
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            sys.stderr.write(exc.format_message() + "\n")
+        else:
+            _error(exc.format_message())
+        raise SystemExit(EXIT_BAD_INPUT) from None
+    except typer.Abort:
+        raise SystemExit(130) from None
+    raise SystemExit(code if isinstance(code, int) else 0)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

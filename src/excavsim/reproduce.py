@@ -1,0 +1,1041 @@
+"""Reproduce the paper's Section 4: run every scenario it needs, judge its claims, write the figures.
+
+``reproduce(out_dir)`` runs (spec section 8):
+
+* ``paper-levelling`` with contour compensation (W1 = 0.2, W2 = 0.3) and without it;
+* the W sweep of claim 2: the same run with W scaled by 0, 1, 2 and 5 (scale 0 *is* the run
+  without compensation and scale 1 the run with it: the simulator maps disabled compensation to
+  zero weights, so those two are not run twice);
+* ``paper-levelling-wellposed``, ``realistic-levelling`` and ``hydraulic-levelling`` (Mode A) as
+  additional force-tracking measurements;
+* ``step-arm`` and ``step-boom``, each with the nonlinear PI and with the linear PI.
+
+It then writes ``fig05.png`` ... ``fig12.png``, ``claims.md`` and ``metrics.json`` into ``out_dir``,
+every file through a temporary name and only once every run has finished, so a failure leaves no
+partial output. A run that leaves the valid range is not a failure of ``reproduce``: its record is
+measured as far as it goes, marked incomplete, and any claim that needs the missing part does not
+hold.
+
+The verdicts follow from the measurements and the thresholds below, fixed before any result was
+seen; nothing is tuned to make a claim pass. ``quick=True`` shortens every run for CI (levelling
+3 s on a path cut to a quarter of its length so the tip speed stays the paper's, steps 1.5 s) and
+uses correspondingly shortened windows; its verdicts are labelled quick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import importlib.util
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from excavsim import metrics, plots
+from excavsim.machine import JOINTS
+from excavsim.model.plant import Backend
+from excavsim.result import Result
+
+Progress = Callable[[str, float], None]
+
+# --- Thresholds and windows (spec section 8), fixed before looking at any result ---------------
+
+#: Force tracking has converged on an axis when |mean(F_e - F_d)| < this fraction of |F_d| ...
+FORCE_MEAN_FRACTION = 0.10
+#: ... and RMS(F_e - F_d) < this fraction of |F_d|.
+FORCE_RMS_FRACTION = 0.20
+#: The paper's contour compensation factors (Section 4) [-].
+PAPER_WEIGHTS = (0.2, 0.3)
+#: Scale factors of the W sweep (spec section 8, claim 2) [-].
+WEIGHT_SCALES = (0.0, 1.0, 2.0, 5.0)
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Scoring windows [s]: contour/tracking, force, and the force after the motion has stopped."""
+
+    tracking: tuple[float, float]
+    force: tuple[float, float]
+    after_motion: tuple[float, float]
+
+
+FULL_WINDOWS = Windows(tracking=(1.0, 8.5), force=(2.0, 8.0), after_motion=(8.5, 10.0))
+
+# Quick mode (CI): the path motion runs over [0.5, 2.5] s on the first quarter of the line, so the
+# reference's peak speed stays the paper's (a quarter of the length in a quarter of the time).
+QUICK_LEVELLING_DURATION = 3.0  # [s]
+QUICK_PATH_END_TIME = 2.5  # [s]
+QUICK_PATH_FRACTION = 0.25  # [-] of the line kept
+QUICK_STEP_DURATION = 1.5  # [s]
+QUICK_WINDOWS = Windows(tracking=(1.0, 2.5), force=(2.0, 3.0), after_motion=(2.5, 3.0))
+
+# How the windows follow from a scenario (``windows_for``): the spec's W = [1, 8.5] s starts half
+# a second after the motion starts and ends with it; the force is scored from 2 s to 8 s (or the
+# run's end); "after the motion" runs from the path's end to the run's end.
+_TRACKING_DELAY = 0.5  # [s] after the path's start time
+_FORCE_START = 2.0  # [s]
+_FORCE_END = 8.0  # [s]
+
+
+def windows_for(scenario) -> Windows:
+    """Scoring windows of any scenario by the spec's rule; equal to FULL_WINDOWS for the paper's
+    levelling task and to QUICK_WINDOWS for its quick version (tests hold them equal)."""
+    duration = float(scenario.timing.duration)
+    path = scenario.path
+    start, end = float(path.start_time), float(path.end_time)
+    return Windows(
+        tracking=(start + _TRACKING_DELAY, min(end, duration)),
+        force=(_FORCE_START, min(_FORCE_END, duration)),
+        after_motion=(min(end, duration), duration),
+    )
+
+
+CLAIM_IDS = ("force-tracking", "contour-compensation", "npi-vs-pi")
+STATEMENTS = {
+    "force-tracking": (
+        "Force tracking converges to the desired force F_d in x and y despite the time-varying "
+        "environment (Figs. 5-6)."
+    ),
+    "contour-compensation": (
+        "Contour compensation (W1 = 0.2, W2 = 0.3) lowers the RMS contour error and the RMS "
+        "tracking error against the same run without it (Figs. 7-10)."
+    ),
+    "npi-vs-pi": (
+        "The nonlinear PI settles faster (2 % band) than a linear PI with the same K_p, K_i, K_ff "
+        "on both the arm and the boom cylinder stroke steps (Figs. 11-12)."
+    ),
+}
+
+
+def default_backend() -> Backend:
+    """The backend every run uses: compiled once :mod:`excavsim._loop` exists, else the reference.
+
+    The one place this choice is made (the CLI calls it too).
+    """
+    return Backend.COMPILED if importlib.util.find_spec("excavsim._loop") else Backend.REFERENCE
+
+
+# --- The runs -----------------------------------------------------------------------------------
+
+
+class RunKind(enum.Enum):
+    LEVELLING = "levelling"
+    STEP = "step"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One simulation: a built-in scenario and the values changed in it (file units)."""
+
+    key: str
+    scenario: str
+    kind: RunKind
+    changes: tuple[tuple[str, object], ...] = ()
+
+
+def plan(quick: bool = False) -> list[RunSpec]:
+    """The runs of :func:`reproduce`, in order (the W sweep's scales 0 and 1 reuse two of them)."""
+    lev = RunKind.LEVELLING
+    comp = (("controller.contour.enabled", True), ("controller.contour.weights", PAPER_WEIGHTS))
+    runs = [
+        RunSpec("levelling-compensated", "paper-levelling", lev, comp),
+        RunSpec(
+            "levelling-uncompensated",
+            "paper-levelling",
+            lev,
+            (("controller.contour.enabled", False),),
+        ),
+    ]
+    for scale in WEIGHT_SCALES:
+        if scale in (0.0, 1.0):
+            continue
+        weights = tuple(round(scale * w, 12) for w in PAPER_WEIGHTS)
+        runs.append(
+            RunSpec(
+                f"levelling-w-scale-{scale:g}",
+                "paper-levelling",
+                lev,
+                (("controller.contour.enabled", True), ("controller.contour.weights", weights)),
+            )
+        )
+    runs += [
+        RunSpec("wellposed", "paper-levelling-wellposed", lev),
+        RunSpec("realistic", "realistic-levelling", lev),
+        RunSpec("hydraulic", "hydraulic-levelling", lev),
+    ]
+    for joint in ("arm", "boom"):
+        for kind in ("npi", "pi"):
+            runs.append(
+                RunSpec(
+                    f"step-{joint}-{kind}",
+                    f"step-{joint}",
+                    RunKind.STEP,
+                    (("controller.servo.kind", kind),),
+                )
+            )
+    return runs
+
+
+def sweep_key(scale: float) -> str:
+    """The run whose weights are ``scale`` x (W1, W2)."""
+    if scale == 0.0:
+        return "levelling-uncompensated"
+    if scale == 1.0:
+        return "levelling-compensated"
+    return f"levelling-w-scale-{scale:g}"
+
+
+def _quick_changes(scenario, kind: RunKind) -> list[tuple[str, object]]:
+    """Shortened timing (and path) for CI, applied through ``Scenario.with_value``."""
+    if kind is RunKind.STEP:
+        return [("timing.duration", QUICK_STEP_DURATION)]
+    points = np.asarray(scenario.path.points, dtype=float)
+    start, end = points[0], points[-1]
+    new_end = start + QUICK_PATH_FRACTION * (end - start)
+    return [  # the path first: its end may not lie after the run's end
+        ("path.points", [start.tolist(), new_end.tolist()]),
+        ("path.end_time", QUICK_PATH_END_TIME),
+        ("timing.duration", QUICK_LEVELLING_DURATION),
+    ]
+
+
+def build_scenario(spec: RunSpec, quick: bool):
+    """The scenario object of one run (built-in, the spec's changes, then the quick shortening)."""
+    from excavsim.scenario import load_scenario
+
+    scenario = load_scenario(spec.scenario)
+    for key, value in spec.changes:
+        scenario = scenario.with_value(key, list(value) if isinstance(value, tuple) else value)
+    if quick:
+        for key, value in _quick_changes(scenario, spec.kind):
+            scenario = scenario.with_value(key, value)
+    return scenario
+
+
+# --- Measurements -------------------------------------------------------------------------------
+
+_MM = 1e3
+
+
+def _clip(window, t: np.ndarray):
+    """``window`` restricted to the record; None when no sample falls inside."""
+    if t.size == 0:
+        return None
+    lo, hi = max(window[0], float(t[0])), min(window[1], float(t[-1]))
+    if hi < lo or not np.any((t >= lo) & (t <= hi)):
+        return None
+    return (lo, hi)
+
+
+def covers(result: Result, window) -> bool:
+    """True when the record reaches the end of ``window`` (up to one and a half ticks)."""
+    t = result.t
+    if t.size < 2:
+        return False
+    return float(t[-1]) >= window[1] - 1.5 * float(t[1] - t[0])
+
+
+def _force_block(t, force, desired, window) -> dict | None:
+    if window is None or not np.all(np.isfinite(force[(t >= window[0]) & (t <= window[1])])):
+        return None
+    stats = metrics.force_error_stats(t, force, desired, window)
+    mean_err = np.atleast_1d(stats.mean).astype(float)
+    rms_err = np.atleast_1d(stats.rms).astype(float)
+    per_axis = force_axis_verdicts(mean_err, rms_err, desired[0])
+    return {
+        "window_s": list(window),
+        "mean_error_N": mean_err.tolist(),
+        "rms_error_N": rms_err.tolist(),
+        "converged": bool(all(per_axis)),
+        "converged_per_axis": {"x": per_axis[0], "y": per_axis[1]},
+    }
+
+
+def levelling_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
+    """Figures of merit of a Cartesian run (JSON-ready; lengths in mm, forces in N).
+
+    Contour, tracking and stroke errors on ``windows.tracking``; force errors on ``windows.force``
+    and on ``windows.after_motion``, for the machine's force and, in the paper architecture, for the
+    reference model's force (the one its force loop closes on).
+    """
+    t = result.t
+    arch = str(result.meta.get("architecture", "hydraulic"))
+    out: dict = {
+        "scenario": result.meta.get("scenario"),
+        "architecture": arch,
+        "complete": result.ok,
+        "stop": None if result.stop is None else result.stop.message,
+        "end_time_s": float(t[-1]) if t.size else 0.0,
+        "covers_tracking_window": covers(result, windows.tracking),
+        "covers_force_window": covers(result, windows.force),
+    }
+    tw = _clip(windows.tracking, t)
+    if tw is not None:
+        ref = np.column_stack([result["ref_x"], result["ref_y"]])
+        tip = np.column_stack([result["tip_x"], result["tip_y"]])
+        track = metrics.tracking_error_rms(t, ref, tip, tw)
+        e = ref - tip
+        chord = ref[-1] - ref[0]
+        if np.hypot(*chord) > 0.0:
+            tangent = chord / np.hypot(*chord)
+        else:
+            tangent = np.array([1.0, 0.0])
+        normal = np.array([-tangent[1], tangent[0]])
+        out["tracking_window_s"] = list(tw)
+        out["contour_error_rms_mm"] = float(metrics.rms(t, result["contour_error"], tw)) * _MM
+        servo = result["servo_contour_error"]
+        out["servo_contour_error_rms_mm"] = float(metrics.rms(t, servo, tw)) * _MM
+        # The command's own distance to the path, n.(P0 - X_c) = eps - n.(X_c - X) (exact on a
+        # line): what the force loop asks for (its penetration F_d/K_e), not a servo error.
+        command = result["contour_error"] - servo
+        out["command_contour_error_rms_mm"] = float(metrics.rms(t, command, tw)) * _MM
+        keep = (t >= tw[0]) & (t <= tw[1])
+        eps = np.where(keep, np.abs(result["contour_error"]), -np.inf)
+        k = int(np.argmax(eps))
+        out["contour_error_max_abs_mm"] = float(eps[k]) * _MM
+        out["contour_error_max_abs_time_s"] = float(t[k])
+        out["tracking_error_rms_mm"] = {
+            "x": float(track.per_axis[0]) * _MM,
+            "y": float(track.per_axis[1]) * _MM,
+            "norm": track.norm * _MM,
+            "along_path": float(metrics.rms(t, e @ tangent, tw)) * _MM,
+            "across_path": float(metrics.rms(t, e @ normal, tw)) * _MM,
+        }
+        strokes = np.column_stack([result[f"stroke_{j}"] for j in JOINTS])
+        stroke_refs = np.column_stack([result[f"stroke_ref_{j}"] for j in JOINTS])
+        stroke_rms = metrics.stroke_error_rms(t, stroke_refs, strokes, tw)
+        out["stroke_error_rms_mm"] = {
+            j: float(v) * _MM for j, v in zip(JOINTS, stroke_rms, strict=True)
+        }
+    desired = np.column_stack([result["desired_force_x"], result["desired_force_y"]])
+    out["desired_force_N"] = desired[0].tolist() if desired.size else None
+    forces = {"machine": np.column_stack([result["force_x"], result["force_y"]])}
+    if arch == "paper":
+        forces["model"] = np.column_stack([result["model_force_x"], result["model_force_y"]])
+    out["force"] = {}
+    for name, force in forces.items():
+        out["force"][name] = {
+            "scoring": _force_block(t, force, desired, _clip(windows.force, t)),
+            "after_motion": _force_block(t, force, desired, _clip(windows.after_motion, t)),
+        }
+    out["judged_force"] = "model" if arch == "paper" else "machine"
+    return out
+
+
+def stepped_joint(result: Result) -> str:
+    """The cylinder whose stroke reference steps."""
+    spans = {j: float(np.ptp(result[f"stroke_ref_{j}"])) for j in JOINTS}
+    joint = max(spans, key=spans.get)
+    if spans[joint] == 0.0:
+        raise ValueError("no stroke reference steps in this run")
+    return joint
+
+
+def step_metrics(result: Result, joint: str | None = None) -> dict:
+    """2 % / 5 % settling times [s], overshoot [%] and rise time of a stroke step (JSON-ready)."""
+    joint = joint or stepped_joint(result)
+    step = plots.stroke_step_of(result, joint)
+    t = result.t
+    y = np.asarray(result[f"stroke_{joint}"], dtype=float)
+    m = metrics.step_response_metrics(t, y, step.initial, step.final, step.time)
+    size = step.final - step.initial
+    after = t >= step.time
+    progress = (y[after] - step.initial) / size
+    t_after = t[after] - step.time
+    reached = np.nonzero(progress >= 0.9)[0]
+    rise = float(t_after[reached[0]]) if reached.size else math.inf
+    # From which side did the response last leave the 2 % band (overshoot or slow creep)?
+    outside = np.nonzero(np.abs(y[after] - step.final) > 0.02 * abs(size))[0]
+    if outside.size:
+        side = "above" if np.sign(size) * (y[after][outside[-1]] - step.final) > 0 else "below"
+    else:
+        side = None
+    return {
+        "scenario": result.meta.get("scenario"),
+        "complete": result.ok,
+        "stop": None if result.stop is None else result.stop.message,
+        "joint": joint,
+        "step_time_s": step.time,
+        "step_mm": size * _MM,
+        "settling_time_2pct_s": m.settling_time_2pct,
+        "settling_time_5pct_s": m.settling_time_5pct,
+        "overshoot_pct": m.overshoot_pct,
+        "rise_time_90pct_s": rise,
+        "last_band_exit": side,
+        "end_time_s": float(t[-1]),
+    }
+
+
+def run_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
+    """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step."""
+    if "contour_error" in result.signals:
+        return levelling_metrics(result, windows)
+    return step_metrics(result)
+
+
+# --- Verdicts (pure functions of the measured numbers) ----------------------------------------
+
+
+def force_axis_verdicts(mean_error, rms_error, desired_force) -> list[bool]:
+    """Per axis: |mean(F_e - F_d)| < 10 % |F_d| and RMS(F_e - F_d) < 20 % |F_d|."""
+    return [
+        bool(abs(m) < FORCE_MEAN_FRACTION * abs(d) and r < FORCE_RMS_FRACTION * abs(d))
+        for m, r, d in zip(mean_error, rms_error, desired_force, strict=True)
+    ]
+
+
+def judge_force_tracking(mean_error, rms_error, desired_force) -> bool:
+    """Claim 1 holds when the force has converged on every axis (:func:`force_axis_verdicts`)."""
+    return all(force_axis_verdicts(mean_error, rms_error, desired_force))
+
+
+def judge_contour_compensation(
+    contour_with: float, contour_without: float, tracking_with: float, tracking_without: float
+) -> bool:
+    """Claim 2 holds when both RMS errors are strictly lower with compensation than without."""
+    values = (contour_with, contour_without, tracking_with, tracking_without)
+    if not all(math.isfinite(v) for v in values):
+        return False
+    return contour_with < contour_without and tracking_with < tracking_without
+
+
+def settles_faster(npi_settling: float, pi_settling: float) -> bool:
+    """NPI settles, and sooner than the linear PI (which may not settle at all: inf)."""
+    return math.isfinite(npi_settling) and npi_settling < pi_settling
+
+
+def judge_npi_vs_pi(npi_arm: float, pi_arm: float, npi_boom: float, pi_boom: float) -> bool:
+    """Claim 3 holds when the NPI's 2 % settling time is shorter on both the arm and the boom."""
+    return settles_faster(npi_arm, pi_arm) and settles_faster(npi_boom, pi_boom)
+
+
+# --- Claims -------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper, its verdict and the numbers it rests on.
+
+    ``reason`` is filled when the claim does not hold: the likely physical reason, computed from
+    the data where possible (to be reviewed by an engineer before it is quoted).
+    """
+
+    id: str
+    statement: str
+    holds: bool
+    measured: Mapping[str, object]
+    reason: str | None = None
+
+    def to_json(self) -> dict:
+        return {
+            "id": self.id,
+            "statement": self.statement,
+            "holds": self.holds,
+            "measured": jsonable(self.measured),
+            "reason": self.reason,
+        }
+
+
+def _axis_text(values, unit: str, digits: int = 3) -> str:
+    return ", ".join(f"{a} {v:.{digits}g} {unit}" for a, v in zip("xy", values, strict=True))
+
+
+def force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> Claim:
+    """Claim 1 on paper-levelling (with compensation), judged on the force its loop closes on."""
+    main = runs["levelling-compensated"]
+    judged = main["judged_force"]
+    block = main["force"][judged]["scoring"]
+    desired = main["desired_force_N"]
+    measured: dict = {
+        "run": "paper-levelling (W1 = 0.2, W2 = 0.3)",
+        "architecture": main["architecture"],
+        "judged_on": "reference model force" if judged == "model" else "machine force",
+        "window_s": list(windows.force),
+        "desired_force_N": desired,
+        "limits": {
+            "abs_mean_error_below_N": [FORCE_MEAN_FRACTION * abs(d) for d in desired],
+            "rms_error_below_N": [FORCE_RMS_FRACTION * abs(d) for d in desired],
+        },
+    }
+    if block is None or not main["covers_force_window"]:
+        measured["stop"] = main["stop"]
+        return Claim(
+            "force-tracking",
+            STATEMENTS["force-tracking"],
+            False,
+            measured,
+            "The run did not cover the scoring window"
+            + (f" ({main['stop']})" if main["stop"] else "")
+            + ", so convergence could not be shown.",
+        )
+    mean_err, rms_err = block["mean_error_N"], block["rms_error_N"]
+    measured["mean_error_N"] = mean_err
+    measured["rms_error_N"] = rms_err
+    measured["holds_per_axis"] = block["converged_per_axis"]
+    additional: dict = {}
+    if judged == "model":
+        additional["paper-levelling, machine force"] = main["force"]["machine"]
+    for key, label in (
+        ("wellposed", "paper-levelling-wellposed"),
+        ("realistic", "realistic-levelling"),
+        ("hydraulic", "hydraulic-levelling (Mode A)"),
+    ):
+        run = runs[key]
+        for name, blocks in run["force"].items():
+            entry = dict(blocks)
+            entry["desired_force_N"] = run["desired_force_N"]
+            entry["judged"] = name == run["judged_force"]
+            entry["stop"] = run["stop"]
+            additional[f"{label}, {name} force"] = entry
+    measured["additional"] = additional
+    holds = judge_force_tracking(mean_err, rms_err, desired)
+    reason = None
+    if not holds:
+        parts = []
+        for i, axis in enumerate("xy"):
+            lim_m = FORCE_MEAN_FRACTION * abs(desired[i])
+            lim_r = FORCE_RMS_FRACTION * abs(desired[i])
+            if abs(mean_err[i]) >= lim_m or rms_err[i] >= lim_r:
+                bias = abs(mean_err[i]) / max(rms_err[i], 1e-300)
+                kind = (
+                    "mostly a steady offset the adaptive law has not removed"
+                    if bias > 0.7
+                    else "mostly an oscillation or transient (the force loop rings: RMS "
+                    f"{rms_err[i]:.3g} N against a mean of {mean_err[i]:.3g} N)"
+                )
+                parts.append(
+                    f"{axis}: |mean| {abs(mean_err[i]):.3g} N (limit {lim_m:.3g} N), "
+                    f"RMS {rms_err[i]:.3g} N (limit {lim_r:.3g} N); {kind}"
+                )
+        reason = "; ".join(parts) + "."
+    return Claim("force-tracking", STATEMENTS["force-tracking"], holds, measured, reason)
+
+
+def contour_compensation_claim(
+    runs: Mapping[str, dict], windows: Windows, servo: str | None = None
+) -> Claim:
+    """Claim 2 on paper-levelling with vs without compensation, and the W sweep beside it."""
+    with_c, without = runs["levelling-compensated"], runs["levelling-uncompensated"]
+    measured: dict = {
+        "run": "paper-levelling",
+        "weights": list(PAPER_WEIGHTS),
+        "servo": servo,
+        "window_s": list(windows.tracking),
+    }
+    sweep = []
+    for scale in WEIGHT_SCALES:
+        run = runs.get(sweep_key(scale))
+        if run is None:
+            continue
+        sweep.append(
+            {
+                "scale": scale,
+                "weights": [scale * w for w in PAPER_WEIGHTS],
+                "contour_error_rms_mm": run.get("contour_error_rms_mm"),
+                "tracking_error_rms_norm_mm": run.get("tracking_error_rms_mm", {}).get("norm"),
+                "servo_contour_error_rms_mm": run.get("servo_contour_error_rms_mm"),
+                "complete": run["complete"],
+                "stop": run["stop"],
+            }
+        )
+    measured["sweep"] = sweep
+    valid = all(r["covers_tracking_window"] for r in (with_c, without))
+    if not valid:
+        stops = [r["stop"] for r in (with_c, without) if r["stop"]]
+        measured["stop"] = stops
+        return Claim(
+            "contour-compensation",
+            STATEMENTS["contour-compensation"],
+            False,
+            measured,
+            "A run did not cover the scoring window (" + "; ".join(stops) + ").",
+        )
+    c_w, c_wo = with_c["contour_error_rms_mm"], without["contour_error_rms_mm"]
+    e_w, e_wo = with_c["tracking_error_rms_mm"], without["tracking_error_rms_mm"]
+    measured["contour_error_rms_mm"] = {"with": c_w, "without": c_wo}
+    measured["tracking_error_rms_norm_mm"] = {"with": e_w["norm"], "without": e_wo["norm"]}
+    measured["tracking_error_rms_mm"] = {"with": e_w, "without": e_wo}
+    measured["servo_contour_error_rms_mm"] = {
+        "with": with_c["servo_contour_error_rms_mm"],
+        "without": without["servo_contour_error_rms_mm"],
+    }
+    measured["command_contour_error_rms_mm"] = {
+        "with": with_c["command_contour_error_rms_mm"],
+        "without": without["command_contour_error_rms_mm"],
+    }
+    holds = judge_contour_compensation(c_w, c_wo, e_w["norm"], e_wo["norm"])
+    reason = None
+    if not holds:
+        reason = (
+            f"Without compensation the tip is {c_wo:.3g} mm RMS off the path, and the "
+            f"commanded tip itself is {without['command_contour_error_rms_mm']:.3g} mm "
+            f"RMS off it (the force loop's penetration into the environment, F_d/K_e, and its transient; "
+            f"largest |contour error| {without['contour_error_max_abs_mm']:.3g} mm at "
+            f"t = {without['contour_error_max_abs_time_s']:.3g} s). The servo lags its command "
+            f"by only {without['servo_contour_error_rms_mm']:.3g} mm RMS across the path: that is "
+            f"all the compensation acts on (it is measured against the command, spec 4.4), and "
+            f"with compensation this servo error is "
+            f"{with_c['servo_contour_error_rms_mm']:.3g} mm. Compensation changes the RMS contour "
+            f"error by {c_w - c_wo:+.3g} mm ({c_wo:.3g} -> {c_w:.3g} mm) and the RMS "
+            f"tracking-error norm by {e_w['norm'] - e_wo['norm']:+.3g} mm ({e_wo['norm']:.3g} -> "
+            f"{e_w['norm']:.3g} mm); the tracking error is {e_wo['along_path']:.3g} mm RMS along "
+            f"the path (a time lag, which the compensation does not act on) and "
+            f"{e_wo['across_path']:.3g} mm across it."
+        )
+        if with_c["servo_contour_error_rms_mm"] >= without["servo_contour_error_rms_mm"]:
+            reason += (
+                " The compensation does not even lower the servo's own contour error here: "
+                "it closes a second, proportional loop around the lagging stroke servos."
+            )
+    return Claim(
+        "contour-compensation", STATEMENTS["contour-compensation"], holds, measured, reason
+    )
+
+
+def npi_vs_pi_claim(runs: Mapping[str, dict]) -> Claim:
+    """Claim 3 on the arm and boom stroke steps."""
+    keys = ("settling_time_2pct_s", "settling_time_5pct_s", "overshoot_pct", "rise_time_90pct_s")
+    measured: dict = {}
+    for joint in ("arm", "boom"):
+        measured[joint] = {
+            kind: {k: runs[f"step-{joint}-{kind}"][k] for k in keys + ("complete", "stop")}
+            for kind in ("npi", "pi")
+        }
+        measured[joint]["step_mm"] = runs[f"step-{joint}-npi"]["step_mm"]
+    incomplete = [
+        runs[f"step-{j}-{k}"]["stop"]
+        for j in ("arm", "boom")
+        for k in ("npi", "pi")
+        if not runs[f"step-{j}-{k}"]["complete"]
+    ]
+    if incomplete:
+        return Claim(
+            "npi-vs-pi",
+            STATEMENTS["npi-vs-pi"],
+            False,
+            measured,
+            "A step run stopped early (" + "; ".join(incomplete) + ").",
+        )
+    ts = {j: {k: measured[j][k]["settling_time_2pct_s"] for k in ("npi", "pi")} for j in measured}
+    holds = judge_npi_vs_pi(ts["arm"]["npi"], ts["arm"]["pi"], ts["boom"]["npi"], ts["boom"]["pi"])
+    reason = None
+    if not holds:
+        parts = []
+        for joint in ("arm", "boom"):
+            npi, pi = measured[joint]["npi"], measured[joint]["pi"]
+            if settles_faster(npi["settling_time_2pct_s"], pi["settling_time_2pct_s"]):
+                continue
+            side = runs[f"step-{joint}-npi"]["last_band_exit"]
+            why = {
+                "above": "its last exit from the 2 % band is from above (overshoot)",
+                "below": "its last exit from the 2 % band is from below (a slow final creep: "
+                "the leaking integral arrives short of the load)",
+                None: "it never left the band",
+            }[side]
+            parts.append(
+                f"{joint}: NPI 2 % settling {_num(npi['settling_time_2pct_s'], unit='s')} vs PI "
+                f"{_num(pi['settling_time_2pct_s'], unit='s')}; NPI rise (90 %) "
+                f"{_num(npi['rise_time_90pct_s'], unit='s')} vs "
+                f"{_num(pi['rise_time_90pct_s'], unit='s')}, overshoot "
+                f"{_num(npi['overshoot_pct'], 1, '%')} vs {_num(pi['overshoot_pct'], 1, '%')};"
+                f" {why}"
+            )
+        reason = (
+            "; ".join(parts)
+            + ". With the same K_p, K_i, K_ff the NPI differs only by its leak a/(a + e_dot^2), "
+            "which removes integral action while the error changes fast; it can only settle "
+            "sooner if the linear PI's integral overshoots."
+        )
+    return Claim("npi-vs-pi", STATEMENTS["npi-vs-pi"], holds, measured, reason)
+
+
+def judge_claims(
+    runs: Mapping[str, dict], windows: Windows, servo: str | None = None
+) -> list[Claim]:
+    """The three claims of Section 4 from the per-run metrics of :func:`reproduce`."""
+    return [
+        force_tracking_claim(runs, windows),
+        contour_compensation_claim(runs, windows, servo),
+        npi_vs_pi_claim(runs),
+    ]
+
+
+# --- Report and its files -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Report:
+    """What :func:`reproduce` measured and wrote."""
+
+    claims: tuple[Claim, ...]
+    runs: Mapping[str, dict]
+    quick: bool
+    backend: str
+    windows: Windows
+    out_dir: Path
+    files: tuple[Path, ...] = ()
+    elapsed_s: float = 0.0
+    run_times_s: Mapping[str, float] = field(default_factory=dict)
+
+    def claim(self, claim_id: str) -> Claim:
+        for c in self.claims:
+            if c.id == claim_id:
+                return c
+        raise KeyError(f"no claim {claim_id!r}; claims: {', '.join(c.id for c in self.claims)}")
+
+    def to_json(self) -> dict:
+        return {
+            "quick": self.quick,
+            "mode": "quick (shortened runs, for CI)" if self.quick else "full",
+            "backend": self.backend,
+            "windows_s": {
+                "tracking": list(self.windows.tracking),
+                "force": list(self.windows.force),
+                "after_motion": list(self.windows.after_motion),
+            },
+            "thresholds": {
+                "force_abs_mean_error_fraction_of_Fd": FORCE_MEAN_FRACTION,
+                "force_rms_error_fraction_of_Fd": FORCE_RMS_FRACTION,
+                "contour_compensation": "strictly lower RMS contour error and RMS tracking-error "
+                "norm with compensation",
+                "npi_vs_pi": "NPI 2 % settling time finite and shorter than the linear PI's, on "
+                "arm and boom",
+            },
+            "claims": [c.to_json() for c in self.claims],
+            "runs": jsonable(self.runs),
+            "run_times_s": dict(self.run_times_s),
+            "elapsed_s": self.elapsed_s,
+        }
+
+
+def jsonable(value):
+    """``value`` in plain JSON types; non-finite floats become null (e.g. a settling time never reached)."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [jsonable(v) for v in value]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def _num(value, digits: int = 3, unit: str = "") -> str:
+    """A number for the reports; None or non-finite (a settling time never reached) in words."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "not reached"
+    text = f"{value:.{digits}g}" if digits != 1 else f"{value:.1f}"
+    return f"{text} {unit}" if unit else text
+
+
+def _yes(holds: bool) -> str:
+    return "**holds**" if holds else "**does not hold**"
+
+
+def claims_markdown(report: Report) -> str:
+    """``claims.md``: each claim, its verdict, the numbers and (when it fails) the likely reason."""
+    w = report.windows
+    lines = ["# Claims of Section 4 (Reginald & Seo), as measured", ""]
+    if report.quick:
+        lines += [
+            "> **QUICK RUN** (CI): every run shortened (levelling "
+            f"{QUICK_LEVELLING_DURATION:g} s on the first {QUICK_PATH_FRACTION:.0%} of the line, "
+            f"steps {QUICK_STEP_DURATION:g} s), windows shortened to match. These verdicts are "
+            "*quick verdicts*, not the paper's conditions; run `excavsim reproduce` for the real "
+            "ones.",
+            "",
+        ]
+    lines += [
+        f"Backend: {report.backend}. Windows: contour and tracking errors on "
+        f"[{w.tracking[0]:g}, {w.tracking[1]:g}] s, force on [{w.force[0]:g}, {w.force[1]:g}] s. "
+        f"Thresholds fixed in `excavsim.reproduce` before any result was seen.",
+        "",
+        "| claim | verdict | key numbers |",
+        "|---|---|---|",
+    ]
+    for c in report.claims:
+        lines.append(
+            f"| `{c.id}`{' (quick)' if report.quick else ''} | {_yes(c.holds)} | {key_numbers(c)} |"
+        )
+    lines.append("")
+    for c in report.claims:
+        lines += [f"## `{c.id}`: {_yes(c.holds)}", "", c.statement, ""]
+        lines += _details(c)
+        if not c.holds:
+            lines += [
+                "",
+                "**Likely physical reason** (computed from the data; REVIEW before quoting):",
+                "",
+                f"> {c.reason or 'TODO: not determined from the data.'}",
+            ]
+        lines.append("")
+    lines += ["## Runs", "", "| run | complete | stop |", "|---|---|---|"]
+    for key, run in report.runs.items():
+        lines.append(f"| {key} | {'yes' if run['complete'] else 'NO'} | {run['stop'] or ''} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def key_numbers(c: Claim) -> str:
+    """The claim's deciding numbers on one line (claims table, CLI)."""
+    m = c.measured
+    if c.id == "force-tracking" and "mean_error_N" in m:
+        return (
+            f"{m['judged_on']}: mean err {_axis_text(m['mean_error_N'], 'N')}; "
+            f"RMS {_axis_text(m['rms_error_N'], 'N')}"
+        )
+    if c.id == "contour-compensation" and "contour_error_rms_mm" in m:
+        ce, te = m["contour_error_rms_mm"], m["tracking_error_rms_norm_mm"]
+        return (
+            f"contour RMS {ce['with']:.3g} vs {ce['without']:.3g} mm; tracking RMS "
+            f"{te['with']:.3g} vs {te['without']:.3g} mm (with vs without)"
+        )
+    if c.id == "npi-vs-pi" and "arm" in m:
+        return "; ".join(
+            f"{j} 2 % settling NPI {_num(m[j]['npi']['settling_time_2pct_s'], unit='s')} vs PI "
+            f"{_num(m[j]['pi']['settling_time_2pct_s'], unit='s')}"
+            for j in ("arm", "boom")
+        )
+    return "not measured (see below)"
+
+
+def _details(c: Claim) -> list[str]:
+    m = c.measured
+    out: list[str] = []
+    if c.id == "force-tracking":
+        lim = m["limits"]
+        out += [
+            f"Measured on {m['run']} ({m['architecture']} architecture), judged on the "
+            f"{m['judged_on']}, window [{m['window_s'][0]:g}, {m['window_s'][1]:g}] s. "
+            f"Converged per axis means |mean(F_e - F_d)| < {FORCE_MEAN_FRACTION:.0%} |F_d| and "
+            f"RMS < {FORCE_RMS_FRACTION:.0%} |F_d|: limits "
+            f"{_axis_text(lim['abs_mean_error_below_N'], 'N')} (mean), "
+            f"{_axis_text(lim['rms_error_below_N'], 'N')} (RMS).",
+            "",
+        ]
+        if "mean_error_N" in m:
+            out += [
+                "| force | window | mean error x, y [N] | RMS error x, y [N] | converged |",
+                "|---|---|---|---|---|",
+                f"| **{m['judged_on']} (judged)** | [{m['window_s'][0]:g}, {m['window_s'][1]:g}] "
+                f"| {_pair(m['mean_error_N'])} | {_pair(m['rms_error_N'])} | {_yes(c.holds)} |",
+            ]
+            for label, entry in m.get("additional", {}).items():
+                for wname in ("scoring", "after_motion"):
+                    b = entry.get(wname)
+                    if not b:
+                        continue
+                    ws = b["window_s"]
+                    out.append(
+                        f"| {label} | [{ws[0]:g}, {ws[1]:g}] | {_pair(b['mean_error_N'])} | "
+                        f"{_pair(b['rms_error_N'])} | {'yes' if b['converged'] else 'no'} |"
+                    )
+            out += [
+                "",
+                "Only the first row decides the claim; the others are additional measurements "
+                "(desired forces differ per scenario: the realistic variant asks for kN).",
+            ]
+    elif c.id == "contour-compensation":
+        out.append(
+            f"Measured on {m['run']}, W = ({m['weights'][0]:g}, {m['weights'][1]:g}) against "
+            f"the same run with compensation disabled, window [{m['window_s'][0]:g}, "
+            f"{m['window_s'][1]:g}] s. Holds when both RMS values are strictly lower with "
+            f"compensation. Servo: {m.get('servo') or 'as in the scenario'}."
+        )
+        if "contour_error_rms_mm" in m:
+            te = m["tracking_error_rms_mm"]
+            out += [
+                "",
+                "| RMS [mm] | with | without |",
+                "|---|---|---|",
+                f"| contour error | {m['contour_error_rms_mm']['with']:.4g} | "
+                f"{m['contour_error_rms_mm']['without']:.4g} |",
+                f"| tracking error norm | {te['with']['norm']:.4g} | {te['without']['norm']:.4g} |",
+                f"| tracking error x | {te['with']['x']:.4g} | {te['without']['x']:.4g} |",
+                f"| tracking error y | {te['with']['y']:.4g} | {te['without']['y']:.4g} |",
+                f"| tracking error along the path | {te['with']['along_path']:.4g} | "
+                f"{te['without']['along_path']:.4g} |",
+                f"| tracking error across the path | {te['with']['across_path']:.4g} | "
+                f"{te['without']['across_path']:.4g} |",
+                f"| commanded tip's contour error n.(P0 - X_c) | "
+                f"{m['command_contour_error_rms_mm']['with']:.4g} | "
+                f"{m['command_contour_error_rms_mm']['without']:.4g} |",
+                f"| servo contour error n.(X_c - X) | "
+                f"{m['servo_contour_error_rms_mm']['with']:.4g} | "
+                f"{m['servo_contour_error_rms_mm']['without']:.4g} |",
+            ]
+        if m.get("sweep"):
+            out += [
+                "",
+                "W sweep (W scaled from the paper's values):",
+                "",
+                "| scale | W1, W2 | contour RMS [mm] | tracking RMS [mm] | servo contour RMS [mm] "
+                "| complete |",
+                "|---|---|---|---|---|---|",
+            ]
+            for s in m["sweep"]:
+                out.append(
+                    f"| {s['scale']:g} | {s['weights'][0]:g}, {s['weights'][1]:g} | "
+                    f"{_num(s['contour_error_rms_mm'], 4)} | "
+                    f"{_num(s['tracking_error_rms_norm_mm'], 4)} | "
+                    f"{_num(s['servo_contour_error_rms_mm'], 4)} | "
+                    f"{'yes' if s['complete'] else 'no: ' + str(s['stop'])} |"
+                )
+    elif c.id == "npi-vs-pi":
+        out += [
+            "Stroke steps in free space, the other cylinders holding. Holds when the NPI's 2 % "
+            "settling time is finite and shorter than the linear PI's on both cylinders.",
+            "",
+            "| cylinder | controller | 2 % settling [s] | 5 % settling [s] | overshoot [%] | "
+            "rise to 90 % [s] |",
+            "|---|---|---|---|---|---|",
+        ]
+        for joint in ("arm", "boom"):
+            for kind, name in (("npi", "nonlinear PI"), ("pi", "linear PI")):
+                r = m[joint][kind]
+                out.append(
+                    f"| {joint} ({m[joint]['step_mm']:g} mm) | {name} | "
+                    f"{_num(r['settling_time_2pct_s'])} | {_num(r['settling_time_5pct_s'])} | "
+                    f"{_num(r['overshoot_pct'], 1)} | {_num(r['rise_time_90pct_s'])} |"
+                )
+    return out
+
+
+def _pair(values) -> str:
+    return ", ".join(f"{v:.3g}" for v in values)
+
+
+def _write_all(out_dir: Path, writers: Mapping[str, Callable[[Path], None]]) -> list[Path]:
+    """Write every file to a temporary name, then rename them all: all files or none."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    temps: dict[str, Path] = {}
+    try:
+        for name, write in writers.items():
+            tmp = out_dir / f".{name}.part"
+            temps[name] = tmp
+            write(tmp)
+        paths = []
+        for name, tmp in temps.items():
+            os.replace(tmp, out_dir / name)
+            paths.append(out_dir / name)
+        return paths
+    finally:
+        for tmp in temps.values():
+            tmp.unlink(missing_ok=True)
+
+
+def _figure_writer(fig):
+    return lambda path: fig.savefig(path, format="png", dpi=120)
+
+
+def _text_writer(text: str):
+    return lambda path: path.write_text(text, encoding="utf-8")
+
+
+def make_figures(
+    results: Mapping[str, Result], windows: Windows = FULL_WINDOWS, quick: bool = False
+) -> dict:
+    """fig05 ... fig12 from the runs of :func:`reproduce` (name -> Figure); quick ones say so."""
+    comp, uncomp = results["levelling-compensated"], results["levelling-uncompensated"]
+    labels = (
+        f"with contour compensation (W1 = {PAPER_WEIGHTS[0]:g}, W2 = {PAPER_WEIGHTS[1]:g})",
+        "without contour compensation",
+    )
+    figures = {
+        "fig05.png": plots.fig05(comp, windows.force),
+        "fig06.png": plots.fig06(comp, windows.force),
+        "fig07.png": plots.fig07(comp, uncomp, labels, windows.tracking),
+        "fig08.png": plots.fig08(comp, uncomp, labels, windows.tracking),
+        "fig09.png": plots.fig09(comp, uncomp, labels, windows.tracking),
+        "fig10.png": plots.fig10(comp, uncomp, labels, windows.tracking),
+        "fig11.png": plots.fig11(results["step-arm-npi"], results["step-arm-pi"]),
+        "fig12.png": plots.fig12(results["step-boom-npi"], results["step-boom-pi"]),
+    }
+    if quick:
+        for fig in figures.values():
+            fig.suptitle(
+                "QUICK run: shortened for CI, not the paper's conditions",
+                color="tab:red",
+                fontsize="small",
+            )
+    return figures
+
+
+def reproduce(
+    out_dir: str | Path,
+    quick: bool = False,
+    progress: Progress | None = None,
+    backend: Backend | None = None,
+) -> Report:
+    """Run Section 4's scenarios, judge its claims, write figures, ``claims.md``, ``metrics.json``.
+
+    Parameters
+    ----------
+    out_dir : directory for the outputs (created; existing files of the same names replaced)
+    quick : shortened runs for CI (verdicts labelled quick)
+    progress : called as ``progress(description, fraction)`` with fraction in [0, 1]
+    backend : plant/controller backend; default :func:`default_backend`
+
+    Raises whatever a run raises (e.g. ``ScenarioError``); nothing is written then.
+    """
+    from excavsim.simulate import simulate
+
+    start = time.perf_counter()
+    out_dir = Path(out_dir)
+    backend = backend or default_backend()
+    windows = QUICK_WINDOWS if quick else FULL_WINDOWS
+    specs = plan(quick)
+    scenarios = {spec.key: build_scenario(spec, quick) for spec in specs}  # bad input fails early
+    results: dict[str, Result] = {}
+    run_times: dict[str, float] = {}
+    n_steps = len(specs) + 1
+    for i, spec in enumerate(specs):
+        if progress is not None:
+            progress(f"running {spec.key}", i / n_steps)
+        t0 = time.perf_counter()
+        results[spec.key] = simulate(scenarios[spec.key], backend=backend)
+        run_times[spec.key] = time.perf_counter() - t0
+    if progress is not None:
+        progress("measuring and drawing", len(specs) / n_steps)
+    runs = {key: run_metrics(r, windows) for key, r in results.items()}
+    servo = _servo_kind(scenarios["levelling-compensated"])
+    claims = judge_claims(runs, windows, servo)
+    figures = make_figures(results, windows, quick)
+    report = Report(
+        claims=tuple(claims),
+        runs=runs,
+        quick=quick,
+        backend=backend.value,
+        windows=windows,
+        out_dir=out_dir,
+        elapsed_s=time.perf_counter() - start,
+        run_times_s=run_times,
+    )
+    writers: dict[str, Callable[[Path], None]] = {
+        name: _figure_writer(fig) for name, fig in figures.items()
+    }
+    writers["claims.md"] = _text_writer(claims_markdown(report))
+    writers["metrics.json"] = _text_writer(
+        json.dumps(report.to_json(), indent=2, allow_nan=False) + "\n"
+    )
+    files = _write_all(out_dir, writers)
+    if progress is not None:
+        progress("done", 1.0)
+    return dataclasses.replace(report, files=tuple(files))
+
+
+def _servo_kind(scenario) -> str | None:
+    try:
+        kind = scenario.controller.servo.kind
+    except AttributeError:
+        return None
+    return getattr(kind, "value", str(kind))

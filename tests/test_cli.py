@@ -1,0 +1,177 @@
+"""The command line: exit codes, one-line errors, the files each command writes (and doesn't)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+import tomllib
+
+import pytest
+
+from excavsim import cli
+from excavsim.scenario import builtin_scenarios, builtin_source
+
+
+def invoke(capsys, *args):
+    """Run ``excavsim *args`` in-process through the console entry point: (code, stdout, stderr)."""
+    with pytest.raises(SystemExit) as exc:
+        cli.main(list(args))
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+def one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, f"expected one line on stderr, got: {err!r}"
+    assert lines[0].startswith("excavsim: error: ")
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def test_scenarios_lists_every_builtin(capsys):
+    code, out, _ = invoke(capsys, "scenarios")
+    assert code == 0
+    for name in builtin_scenarios():
+        assert name in out
+
+
+def test_show_prints_the_builtin_toml(capsys):
+    code, out, _ = invoke(capsys, "show", "step-arm")
+    assert code == 0
+    assert out == builtin_source("step-arm")
+    assert tomllib.loads(out)["name"] == "step-arm"
+
+
+def test_show_unknown_scenario(capsys):
+    code, out, err = invoke(capsys, "show", "no-such-scenario")
+    assert code == 2 and out == ""
+    assert "no-such-scenario" in one_error_line(err)
+
+
+def test_run_writes_signals_and_metrics(capsys, tmp_path):
+    out_dir = tmp_path / "run"
+    code, out, err = invoke(capsys, "run", "step-arm", "--out", str(out_dir))
+    assert code == 0, err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["metrics.json", "signals.csv"]
+    m = json.loads((out_dir / "metrics.json").read_text())
+    assert m["complete"] is True and m["joint"] == "arm"
+    assert 0.0 < m["settling_time_2pct_s"] < 2.5
+    header = (out_dir / "signals.csv").read_text().splitlines()[0]
+    assert header.startswith("t [s],") and "stroke_arm [m]" in header
+    assert "settling" in out
+
+
+def test_run_parquet(capsys, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    code, _, err = invoke(capsys, "run", "step-boom", "-o", str(tmp_path), "--format", "parquet")
+    assert code == 0, err
+    table = pq.read_table(tmp_path / "signals.parquet")
+    assert "stroke_boom" in table.column_names
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["run", "no-such-scenario", "--out", "{out}"],
+        ["run", "step-arm", "--format", "xml", "--out", "{out}"],
+        ["run", "step-arm", "--no-such-option", "--out", "{out}"],
+        ["reproduce", "--quick", "--out", "{out}", "--no-such-option"],
+        ["no-such-command"],
+        ["run"],
+    ],
+)
+def test_bad_input_exits_2_with_one_line_and_no_files(capsys, tmp_path, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)  # the default output directory would be ./out/...
+    args = [a.replace("{out}", str(tmp_path / "given")) for a in args]
+    code, out, err = invoke(capsys, *args)
+    assert code == 2
+    one_error_line(err)
+    assert out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_out_that_is_a_file_is_bad_input(capsys, tmp_path):
+    target = tmp_path / "file"
+    target.write_text("keep me")
+    code, _, err = invoke(capsys, "run", "step-arm", "--out", str(target))
+    assert code == 2
+    assert "not a directory" in one_error_line(err)
+    assert target.read_text() == "keep me"
+
+
+def test_invalid_scenario_file_exits_2(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(builtin_source("step-arm").replace('joint = "arm"', 'joint = "wrist"'))
+    code, _, err = invoke(capsys, "run", str(bad), "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert "stroke_step.joint" in one_error_line(err)
+    assert not (tmp_path / "out").exists()
+    broken = tmp_path / "broken.toml"
+    broken.write_text("name = [unclosed\n")
+    code, _, err = invoke(capsys, "run", str(broken), "--out", str(tmp_path / "out"))
+    assert code == 2
+    one_error_line(err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypatch):
+    import excavsim.simulate
+    from excavsim.result import Stop, StopCause
+
+    real = excavsim.simulate.simulate
+
+    def stopping(scenario, backend=None):
+        r = real(scenario, backend=backend)
+        keep = r.t < 1.0
+        return dataclasses.replace(
+            r,
+            t=r.t[keep],
+            signals={k: v[keep] for k, v in r.signals.items()},
+            stop=Stop(1.0, StopCause.RELIEF, "arm cylinder rod chamber", "320.8 bar > 320 bar"),
+        )
+
+    monkeypatch.setattr(excavsim.simulate, "simulate", stopping)
+    code, _, err = invoke(capsys, "run", "step-arm", "--out", str(tmp_path))
+    assert code == 1
+    assert "simulation stopped at t = 1.0000 s: pressure above relief" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "metrics.stopped.json",
+        "signals.stopped.csv",
+    ]
+    m = json.loads((tmp_path / "metrics.stopped.json").read_text())
+    assert m["complete"] is False and "pressure above relief" in m["stop"]
+
+
+def test_reproduce_quick_end_to_end(capsys, tmp_path):
+    code, out, err = invoke(capsys, "reproduce", "--quick", "--out", str(tmp_path))
+    assert code == 0, err
+    names = sorted(p.name for p in tmp_path.iterdir())
+    figures = [f"fig{i:02d}.png" for i in range(5, 13)]
+    assert names == sorted(figures + ["claims.md", "metrics.json"])
+    for fig in figures:
+        assert (tmp_path / fig).stat().st_size > 10_000
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    assert data["quick"] is True
+    assert [c["id"] for c in data["claims"]] == [
+        "force-tracking",
+        "contour-compensation",
+        "npi-vs-pi",
+    ]
+    for c in data["claims"]:
+        assert isinstance(c["holds"], bool) and c["measured"]
+    assert "QUICK RUN" in (tmp_path / "claims.md").read_text()
+    for claim_id in ("force-tracking", "contour-compensation", "npi-vs-pi"):
+        assert claim_id in out
+
+
+def test_python_dash_m_excavsim():
+    done = subprocess.run(
+        [sys.executable, "-m", "excavsim", "show", "no-such-scenario"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert done.stderr.startswith("excavsim: error: ") and done.stderr.count("\n") == 1
