@@ -111,6 +111,7 @@ def main(with_reproduce: bool = True) -> dict:
     report = {
         "run": f"paper-levelling closed loop, {scenario.timing.duration:g} s, delta = 4 ms, h = 0.5 ms",
         "compiled_loop_s": loop,
+        "compiled_loop_best_s": min(loop_times),
         "compiled_loop_realtime_factor": scenario.timing.duration / loop,
         "simulate_call_s": statistics.median(full_times),
         "scipy_lsoda_python_controller_s": scipy_s,

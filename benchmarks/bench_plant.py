@@ -129,6 +129,7 @@ def main() -> dict:
     report = {
         "run": f"open loop, {DURATION:g} s at h = {PLANT_STEP * 1e3:g} ms ({n * n_sub} RK4 steps)",
         "compiled_core_s": core,
+        "compiled_core_best_s": min(core_times),
         "compiled_core_realtime_factor": DURATION / core,
         "simulate_open_loop_s": full,
         "compile_cold_cache_s": cold,
