@@ -249,7 +249,7 @@ def test_compiled_outputs_equal_the_model_functions(machine):
 
 
 def test_core_derivative_with_contact_equals_reference(machine):
-    from excavsim.model.environment import SpringDamper, Sinusoid
+    from excavsim.model.environment import Sinusoid, SpringDamper
 
     contact = SpringDamper(
         (Sinusoid(1000.0, 0.0, 0.0), Sinusoid(1000.0, 1000.0, math.pi / 6)),
