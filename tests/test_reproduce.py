@@ -134,6 +134,10 @@ def synthetic_runs(comp_lag=0.1, uncomp_lag=0.2, force_error=0.0, npi_tau=0.1, p
         "levelling-uncompensated": levelling(uncomp_lag, force_error),
         "levelling-w-scale-2": levelling(0.08),
         "levelling-w-scale-5": levelling(0.3),
+        "levelling-servo-0.5-on": levelling(0.3),
+        "levelling-servo-0.5-off": levelling(0.4),
+        "levelling-servo-0.25-on": levelling(0.5),
+        "levelling-servo-0.25-off": levelling(0.7),
         "wellposed": levelling(0.1),
         "realistic": levelling(0.1),
         "hydraulic": levelling(0.1, arch="hydraulic"),
@@ -161,6 +165,12 @@ def test_claims_structure_and_passing_verdicts():
     assert "hydraulic-levelling (Mode A), machine force" in force.measured["additional"]
     assert [s["scale"] for s in contour.measured["sweep"]] == [0.0, 1.0, 2.0, 5.0]
     assert contour.measured["sweep"][1]["weights"] == pytest.approx([0.2, 0.3])
+    study = contour.measured["servo_gain_study"]
+    assert [row["servo_gain_scale"] for row in study] == [1.0, 0.5, 0.25]
+    assert all(
+        row["contour_error_rms_mm"]["with"] < row["contour_error_rms_mm"]["without"]
+        for row in study
+    )
     c = contour.measured["contour_error_rms_mm"]
     assert c["with"] < c["without"]
     for joint in ("arm", "boom"):

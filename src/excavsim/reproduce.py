@@ -54,6 +54,12 @@ FORCE_RMS_FRACTION = 0.20
 PAPER_WEIGHTS = (0.2, 0.3)
 #: Scale factors of the W sweep (spec section 8, claim 2) [-].
 WEIGHT_SCALES = (0.0, 1.0, 2.0, 5.0)
+#: Servo-stiffness study of claim 2 (spec section 8: "the effect only shows when the stroke servo
+#: lags"): K_p and K_i of every cylinder scaled by these factors, with and without compensation.
+SERVO_GAIN_SCALES = (1.0, 0.5, 0.25)
+#: The spec's stroke-servo gains (section 9) that SERVO_GAIN_SCALES scale [V/m], [V/(m s)].
+SPEC_PROPORTIONAL_GAIN = (100.0, 160.0, 200.0)
+SPEC_INTEGRAL_GAIN = (800.0, 2560.0, 3200.0)
 
 
 @dataclass(frozen=True)
@@ -164,6 +170,25 @@ def plan(quick: bool = False) -> list[RunSpec]:
                 (("controller.contour.enabled", True), ("controller.contour.weights", weights)),
             )
         )
+    for scale in SERVO_GAIN_SCALES:
+        if scale == 1.0:
+            continue  # the claim's own pair
+        gains = (
+            (
+                "controller.servo.proportional_gain",
+                tuple(scale * g for g in SPEC_PROPORTIONAL_GAIN),
+            ),
+            ("controller.servo.integral_gain", tuple(scale * g for g in SPEC_INTEGRAL_GAIN)),
+        )
+        for on in (True, False):
+            runs.append(
+                RunSpec(
+                    servo_study_key(scale, on),
+                    "paper-levelling",
+                    lev,
+                    gains + (comp if on else (("controller.contour.enabled", False),)),
+                )
+            )
     runs += [
         RunSpec("wellposed", "paper-levelling-wellposed", lev),
         RunSpec("realistic", "realistic-levelling", lev),
@@ -180,6 +205,13 @@ def plan(quick: bool = False) -> list[RunSpec]:
                 )
             )
     return runs
+
+
+def servo_study_key(scale: float, compensated: bool) -> str:
+    """The run of the servo-stiffness study with servo gains x ``scale``."""
+    if scale == 1.0:
+        return "levelling-compensated" if compensated else "levelling-uncompensated"
+    return f"levelling-servo-{scale:g}-{'on' if compensated else 'off'}"
 
 
 def sweep_key(scale: float) -> str:
@@ -545,6 +577,30 @@ def contour_compensation_claim(
             }
         )
     measured["sweep"] = sweep
+    study = []
+    for scale in SERVO_GAIN_SCALES:
+        on, off = runs.get(servo_study_key(scale, True)), runs.get(servo_study_key(scale, False))
+        if on is None or off is None:
+            continue
+        study.append(
+            {
+                "servo_gain_scale": scale,
+                "contour_error_rms_mm": {
+                    "with": on.get("contour_error_rms_mm"),
+                    "without": off.get("contour_error_rms_mm"),
+                },
+                "tracking_error_rms_norm_mm": {
+                    "with": on.get("tracking_error_rms_mm", {}).get("norm"),
+                    "without": off.get("tracking_error_rms_mm", {}).get("norm"),
+                },
+                "servo_contour_error_rms_mm": {
+                    "with": on.get("servo_contour_error_rms_mm"),
+                    "without": off.get("servo_contour_error_rms_mm"),
+                },
+                "complete": bool(on["complete"] and off["complete"]),
+            }
+        )
+    measured["servo_gain_study"] = study
     valid = all(r["covers_tracking_window"] for r in (with_c, without))
     if not valid:
         stops = [r["stop"] for r in (with_c, without) if r["stop"]]
@@ -592,6 +648,25 @@ def contour_compensation_claim(
             reason += (
                 " The compensation does not even lower the servo's own contour error here: "
                 "it closes a second, proportional loop around the lagging stroke servos."
+            )
+        helped = [
+            row
+            for row in study
+            if row["complete"]
+            and row["contour_error_rms_mm"]["with"] < row["contour_error_rms_mm"]["without"]
+            and row["tracking_error_rms_norm_mm"]["with"]
+            < row["tracking_error_rms_norm_mm"]["without"]
+        ]
+        if helped:
+            row = helped[0]
+            reason += (
+                f" With a slower servo (K_p, K_i x {row['servo_gain_scale']:g}: servo contour error "
+                f"{row['servo_contour_error_rms_mm']['without']:.3g} mm RMS) compensation does lower "
+                f"both: contour {row['contour_error_rms_mm']['without']:.3g} -> "
+                f"{row['contour_error_rms_mm']['with']:.3g} mm, tracking "
+                f"{row['tracking_error_rms_norm_mm']['without']:.3g} -> "
+                f"{row['tracking_error_rms_norm_mm']['with']:.3g} mm; the paper's claim describes a "
+                "servo that lags its reference."
             )
     return Claim(
         "contour-compensation", STATEMENTS["contour-compensation"], holds, measured, reason
@@ -889,6 +964,23 @@ def _details(c: Claim) -> list[str]:
                     f"{_num(s['tracking_error_rms_norm_mm'], 4)} | "
                     f"{_num(s['servo_contour_error_rms_mm'], 4)} | "
                     f"{'yes' if s['complete'] else 'no: ' + str(s['stop'])} |"
+                )
+        if m.get("servo_gain_study"):
+            out += [
+                "",
+                "Servo stiffness (K_p and K_i of every cylinder scaled; W = (0.2, 0.3) vs off; "
+                "not part of the verdict):",
+                "",
+                "| servo gains x | contour RMS with / without [mm] | tracking RMS with / without [mm] "
+                "| servo contour RMS with / without [mm] | complete |",
+                "|---|---|---|---|---|",
+            ]
+            for s in m["servo_gain_study"]:
+                pair = lambda d: f"{_num(d['with'], 4)} / {_num(d['without'], 4)}"  # noqa: E731
+                out.append(
+                    f"| {s['servo_gain_scale']:g} | {pair(s['contour_error_rms_mm'])} | "
+                    f"{pair(s['tracking_error_rms_norm_mm'])} | {pair(s['servo_contour_error_rms_mm'])} | "
+                    f"{'yes' if s['complete'] else 'no'} |"
                 )
     elif c.id == "npi-vs-pi":
         out += [
