@@ -324,6 +324,70 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
     )
 
 
+@_jit_inline
+def _triangle(P, i, cos_theta, sin_theta):
+    """Length L [m] and moment arm r [m/rad] of triangle cylinder i (0 boom, 1 arm)."""
+    a = P[TRI_A + i]
+    b = P[TRI_B + i]
+    sig = P[TRI_SIGMA + i]
+    # psi = sigma theta + phi, expanded so no further trigonometry is needed
+    cos_psi = cos_theta * P[TRI_COS_PHI + i] - sig * sin_theta * P[TRI_SIN_PHI + i]
+    sin_psi = sig * sin_theta * P[TRI_COS_PHI + i] + cos_theta * P[TRI_SIN_PHI + i]
+    length = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
+    return length, sig * a * b * sin_psi / length
+
+
+@_jit_inline
+def _cylinder(P, i, length, xpd, x, u, dx):
+    """Valve, chambers and spool of cylinder i: writes their rates into ``dx``, returns the force.
+
+    ``length`` is the pin-to-pin length [m], ``xpd`` the stroke rate [m/s]; returns the cylinder
+    force [N] (Eq. 9 with K_s = 0).
+    """
+    xp = length - P[LENGTH_MIN + i]
+    p1 = x[6 + i]
+    p2 = x[9 + i]
+    xv = x[12 + i]
+    p_s = P[P_SUPPLY]
+    p_t = P[P_TANK]
+    p_lin = P[P_LIN]
+    # critical-centre four-way valve, spool saturated at +-1 (spec section 1)
+    xs = min(max(xv, -1.0), 1.0)
+    kv = P[VALVE_COEFF + i]
+    if xs >= 0.0:
+        q1 = kv * xs * _orifice(p_s - p1, p_lin)
+        q2 = kv * xs * _orifice(p2 - p_t, p_lin)
+    else:
+        q1 = kv * xs * _orifice(p1 - p_t, p_lin)
+        q2 = kv * xs * _orifice(p_s - p2, p_lin)
+    a1 = P[AREA_HEAD + i]
+    a2 = P[AREA_ROD + i]
+    v1 = P[V01 + i] + a1 * xp
+    v2 = P[V02 + i] + a2 * (P[STROKE_MAX + i] - xp)
+    leak = P[LEAKAGE + i] * (p1 - p2)
+    beta = P[BETA]
+    dp1 = beta / v1 * (q1 - a1 * xpd - leak)  # Eq. (7), head chamber
+    dp2 = beta / v2 * (-q2 + a2 * xpd + leak)  # Eq. (7), rod chamber
+    p_min = P[P_MIN]
+    if p1 <= p_min and dp1 < 0.0:
+        dp1 = 0.0
+    if p2 <= p_min and dp2 < 0.0:
+        dp2 = 0.0
+    dx[6 + i] = dp1
+    dx[9 + i] = dp2
+    # spool, Eq. (10) with K_u = K_a K_v (Eq. 5)
+    om = P[OMEGA_V + i]
+    dx[12 + i] = x[15 + i]
+    dx[15 + i] = om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[15 + i]
+    # cylinder force (Eq. 9, K_s = 0); the joint torque is r F (virtual work)
+    return (
+        p1 * a1
+        - p2 * a2
+        - P[VISCOUS + i] * xpd
+        - P[COULOMB + i] * _tanh(xpd / P[FRICTION_VELOCITY + i])
+    )
+
+
 @_jit
 def derivative(P, E, x, u, t, xe, xed, dx):
     """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
@@ -346,90 +410,12 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     cq3 = co3 * co2 + s3 * s2
     sq3 = s3 * co2 - co3 * s2
     # boom and arm triangles: psi = sigma theta + phi expanded, so no further trigonometry
-    len_0 = 0.0
-    len_1 = 0.0
-    r0 = 0.0
-    r1 = 0.0
-    for i in range(2):
-        a = P[TRI_A + i]
-        b = P[TRI_B + i]
-        sig = P[TRI_SIGMA + i]
-        if i == 0:
-            ct, st = co1, s1
-        else:
-            ct, st = cq2, sq2
-        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
-        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
-        ln = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
-        rr = sig * a * b * sin_psi / ln
-        if i == 0:
-            len_0 = ln
-            r0 = rr
-        else:
-            len_1 = ln
-            r1 = rr
+    len_0, r0 = _triangle(P, 0, co1, s1)
+    len_1, r1 = _triangle(P, 1, cq2, sq2)
     len_2, r2 = bucket_length_and_arm(P, cq3, sq3)
-    tau1 = 0.0
-    tau2 = 0.0
-    tau3 = 0.0
-    p_s = P[P_SUPPLY]
-    p_t = P[P_TANK]
-    p_lin = P[P_LIN]
-    p_min = P[P_MIN]
-    beta = P[BETA]
-    for i in range(3):
-        if i == 0:
-            ln, rr, w = len_0, r0, w1
-        elif i == 1:
-            ln, rr, w = len_1, r1, w2
-        else:
-            ln, rr, w = len_2, r2, w3
-        xp = ln - P[LENGTH_MIN + i]
-        xpd = rr * w
-        p1 = x[6 + i]
-        p2 = x[9 + i]
-        xv = x[12 + i]
-        # critical-centre four-way valve, spool saturated at +-1 (spec section 1)
-        xs = min(max(xv, -1.0), 1.0)
-        kv = P[VALVE_COEFF + i]
-        if xs >= 0.0:
-            q1 = kv * xs * _orifice(p_s - p1, p_lin)
-            q2 = kv * xs * _orifice(p2 - p_t, p_lin)
-        else:
-            q1 = kv * xs * _orifice(p1 - p_t, p_lin)
-            q2 = kv * xs * _orifice(p_s - p2, p_lin)
-        a1 = P[AREA_HEAD + i]
-        a2 = P[AREA_ROD + i]
-        v1 = P[V01 + i] + a1 * xp
-        v2 = P[V02 + i] + a2 * (P[STROKE_MAX + i] - xp)
-        leak = P[LEAKAGE + i] * (p1 - p2)
-        dp1 = beta / v1 * (q1 - a1 * xpd - leak)  # Eq. (7), head chamber
-        dp2 = beta / v2 * (-q2 + a2 * xpd + leak)  # Eq. (7), rod chamber
-        if p1 <= p_min and dp1 < 0.0:
-            dp1 = 0.0
-        if p2 <= p_min and dp2 < 0.0:
-            dp2 = 0.0
-        dx[6 + i] = dp1
-        dx[9 + i] = dp2
-        # cylinder force (Eq. 9, K_s = 0) and its joint torque tau = r F (virtual work)
-        force = (
-            p1 * a1
-            - p2 * a2
-            - P[VISCOUS + i] * xpd
-            - P[COULOMB + i] * _tanh(xpd / P[FRICTION_VELOCITY + i])
-        )
-        if i == 0:
-            tau1 = rr * force
-        elif i == 1:
-            tau2 = rr * force
-        else:
-            tau3 = rr * force
-        # spool, Eq. (10) with K_u = K_a K_v (Eq. 5)
-        om = P[OMEGA_V + i]
-        dx[12 + i] = x[15 + i]
-        dx[15 + i] = (
-            om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[15 + i]
-        )
+    tau1 = r0 * _cylinder(P, 0, len_0, r0 * w1, x, u, dx)
+    tau2 = r1 * _cylinder(P, 1, len_1, r1 * w2, x, u, dx)
+    tau3 = r2 * _cylinder(P, 2, len_2, r2 * w3, x, u, dx)
     a1, a2, a3 = rigid_acceleration(
         P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed
     )
