@@ -85,3 +85,19 @@ def test_unstable_force_loop_stops_with_a_reason():
         assert result.t[-1] < 6.0
         assert "simulation stopped at t = " in result.stop.message
         assert result.stop.where
+
+
+def test_result_metrics_on_the_scenario_windows():
+    result = simulate(_short("paper-levelling", 3.0), Backend.COMPILED)
+    m = result.metrics()
+    assert m["contour_error_rms_mm"] > 0.0
+    assert set(m["tracking_error_rms_mm"]) >= {"x", "y", "norm"}
+    step = simulate(load_scenario("step-arm"), Backend.COMPILED).metrics()
+    assert 0.0 < step["settling_time_2pct_s"] < 3.0
+
+
+def test_tde_stability_is_checked_before_the_run():
+    """D~ = 1.0 diag D(theta0) gives rho ~ 4 (spec section 4.6): the run warns before it starts."""
+    scenario = _short("paper-levelling", 1.0, controller__reference_model__inertia_estimate_scale=1.0)
+    with pytest.warns(UserWarning, match="rho|spectral|stab"):
+        simulate(scenario, Backend.COMPILED)

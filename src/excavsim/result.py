@@ -71,6 +71,18 @@ class Result:
     def names(self) -> list[str]:
         return list(self.signals)
 
+    def metrics(self) -> dict:
+        """The run's metrics (spec section 8) on its scenario's scoring windows.
+
+        Levelling runs: RMS contour error, RMS tracking error per axis and norm, force error mean
+        and RMS, stroke RMS errors; stroke-step runs: settling times (2 %, 5 %) and overshoot.
+        Units are in the keys (``*_mm``, ``*_N``, ``*_s``, ``*_pct``).
+        """
+        from excavsim.reproduce import FULL_WINDOWS, Windows, run_metrics
+
+        windows = self.meta.get("windows")
+        return run_metrics(self, Windows(**windows) if windows else FULL_WINDOWS)
+
     def _columns(self) -> tuple[list[str], list[np.ndarray]]:
         names = ["t"] + list(self.signals)
         return names, [self.t] + [np.asarray(self.signals[n]) for n in self.signals]

@@ -99,6 +99,8 @@ def build(scenario) -> Setup:
         else None
     )
     architecture = ctrl.architecture
+    if cartesian and (architecture is cascade.Architecture.PAPER or feedforward_tde is not None):
+        _check_tde(m, path, orientation, model_tde if feedforward_tde is None else feedforward_tde)
     params = cascade.CascadeParams(
         machine=m,
         architecture=architecture,
@@ -134,6 +136,14 @@ def build(scenario) -> Setup:
         u0=u0,
         contact_params=plant.contact_params(contact),
     )
+
+
+def _check_tde(machine, path, orientation, tde_params) -> None:
+    """Warn (tde.check_tde_stability) when rho(I - D^-1 D~) >= 1 somewhere along the path."""
+    samples = np.linspace(path.t0, path.t1, 41)
+    points = np.asarray(path.position(samples), dtype=float).reshape(-1, 2)
+    joint_path = np.array([kinematics.inverse(machine, x, y, orientation) for x, y in points])
+    tde.check_tde_stability(machine, joint_path, tde_params.inertia_estimate)
 
 
 # Per-tick controller outputs recorded by both loops, in this column order.
@@ -276,12 +286,20 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
         tip = np.column_stack([signals["tip_x"], signals["tip_y"]])
         signals["contour_error"] = np.asarray(path.contour_error(tip), dtype=float).reshape(-1)
         units["contour_error"] = "m"
+    meta_windows = None
+    if setup.params.cartesian:
+        from dataclasses import asdict
+
+        from excavsim.reproduce import windows_for
+
+        meta_windows = asdict(windows_for(setup.scenario))
     return Result(
         t=t,
         signals=signals,
         units=units,
         stop=stop,
         meta={
+            "windows": meta_windows,
             "scenario": setup.scenario.name,
             "architecture": setup.params.architecture.value,
             "plant_step": setup.params.plant_step,
