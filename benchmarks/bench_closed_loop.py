@@ -39,8 +39,6 @@ def _scipy_loop(setup: sim.Setup) -> np.ndarray:
     """The closed loop with cascade.step and LSODA between ticks; returns tip positions (N, 2)."""
     params = setup.params
     m = params.machine
-    P = plant.compiled_params(m)
-    E = setup.contact_params
     contact = params.contact
     x = setup.x0.copy()
     state = cascade.init(params, x[plant.THETA], setup.u0, x[plant.P_HEAD], x[plant.P_ROD])
@@ -48,21 +46,7 @@ def _scipy_loop(setup: sim.Setup) -> np.ndarray:
     delta = params.period
     for k, t in enumerate(setup.t):
         tips[k] = kinematics.forward(m, x[plant.THETA])[:2]
-        force = sim.contact_force(P, E, x, t, setup.env_position[k], setup.env_velocity[k])
-        meas = cascade.Measurement(
-            t, x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
-        )
-        ref = cascade.Reference(
-            setup.ref_position[k],
-            setup.ref_velocity[k],
-            setup.ref_acceleration[k],
-            setup.orientation,
-            setup.direction[k, 0],
-            setup.direction[k, 1],
-            setup.env_position[k],
-            setup.env_velocity[k],
-            setup.stroke_ref[k],
-        )
+        meas, ref = sim.tick_inputs(setup, k, x)
         out, state = cascade.step(params, state, meas, ref)
         xe0, xed = setup.env_position[k], setup.env_velocity[k]
 

@@ -177,21 +177,8 @@ def run_reference(setup: Setup):
     h = params.plant_step
     for k in range(n):
         t = setup.t[k]
-        force = contact_force(P, E, x, t, setup.env_position[k], setup.env_velocity[k])
-        meas = cascade.Measurement(
-            t, x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
-        )
-        ref = cascade.Reference(
-            setup.ref_position[k],
-            setup.ref_velocity[k],
-            setup.ref_acceleration[k],
-            setup.orientation,
-            setup.direction[k, 0],
-            setup.direction[k, 1],
-            setup.env_position[k],
-            setup.env_velocity[k],
-            setup.stroke_ref[k],
-        )
+        meas, ref = tick_inputs(setup, k, x)
+        force = meas.force
         try:
             out, state = cascade.step(params, state, meas, ref)
         except kinematics.UnreachableError:
@@ -217,6 +204,32 @@ def run_reference(setup: Setup):
         if status != _core.OK:
             return states[: k + 2], outputs[: k + 1], status, where, k + 1
     return states, outputs, _core.OK, -1, n
+
+
+def tick_inputs(
+    setup: Setup, k: int, x: np.ndarray
+) -> tuple[cascade.Measurement, cascade.Reference]:
+    """What the controller reads at tick ``k`` with the plant in state ``x``, and its task."""
+    P = plant.compiled_params(setup.params.machine)
+    t = setup.t[k]
+    force = contact_force(
+        P, setup.contact_params, x, t, setup.env_position[k], setup.env_velocity[k]
+    )
+    meas = cascade.Measurement(
+        t, x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
+    )
+    ref = cascade.Reference(
+        setup.ref_position[k],
+        setup.ref_velocity[k],
+        setup.ref_acceleration[k],
+        setup.orientation,
+        setup.direction[k, 0],
+        setup.direction[k, 1],
+        setup.env_position[k],
+        setup.env_velocity[k],
+        setup.stroke_ref[k],
+    )
+    return meas, ref
 
 
 def contact_force(P, E, x, t, env_position, env_velocity) -> np.ndarray:
