@@ -287,7 +287,7 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
         x[3 + i] = qd[i]
     k = work[0:4]
     tmp = work[5]
-    xe = work[6, 0:2]
+    xe = work[6]  # (2 used) a whole row keeps the C layout
     for j in range(n):
         t = t0 + j * h
         for stage in range(4):
@@ -455,11 +455,11 @@ def controller_step(
     q_c = W[6]
     qd_c = W[7]
     u_acc = W[8]
-    tip_c = W[9, 0:2]
+    tip_c = W[9]  # (2 used)
     v = W[10]
     rhs = W[11]
     delta = C[PERIOD]
-    model_force = W[12, 0:2]
+    model_force = W[12]  # (2 used)
     model_force[:] = np.nan
     if C[ARCH] == 0.0:
         # Mode A: admittance (Eqs. 20-21 [C]) with the measured force
@@ -648,6 +648,7 @@ def run_closed_loop(
     J = np.zeros((3, 3))
     Jd = np.zeros((3, 3))
     MW = np.zeros((7, 6))
+    u = np.zeros(3)
     h = C[PLANT_STEP]
     n_sub = int(C[N_SUB])
     for k in range(n):
@@ -678,8 +679,10 @@ def run_closed_loop(
         if not ok:
             states[k + 1, :] = x
             return _core.UNREACHABLE, -1, k + 1
+        for i in range(3):  # a C-contiguous command: the plant core is compiled for that layout
+            u[i] = outputs[k, i]
         status, where, _ = _core.rk4_advance(
-            P, E, x, outputs[k, 0:3], t[k], h, n_sub, env_pos[k], env_vel[k], work
+            P, E, x, u, t[k], h, n_sub, env_pos[k], env_vel[k], work
         )
         states[k + 1, :] = x
         if status != _core.OK:

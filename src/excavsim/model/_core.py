@@ -463,7 +463,7 @@ def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     k3 = work[2]
     k4 = work[3]
     tmp = work[4]
-    xe = work[5, :2]
+    xe = work[5]  # (2 used) a whole row keeps the C layout the kernels are compiled for
     for step in range(n_sub):
         t = t0 + step * h
         for j in range(2):
