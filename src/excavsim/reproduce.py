@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from excavsim import metrics, plots
+from excavsim import metrics
 from excavsim.machine import JOINTS
 from excavsim.model.plant import Backend
 from excavsim.result import Result
@@ -371,6 +371,10 @@ def stepped_joint(result: Result) -> str:
 
 def step_metrics(result: Result, joint: str | None = None) -> dict:
     """2 % / 5 % settling times [s], overshoot [%] and rise time of a stroke step (JSON-ready)."""
+    from excavsim import (
+        plots,
+    )  # matplotlib is imported only where figures or their helpers are used
+
     joint = joint or stepped_joint(result)
     step = plots.stroke_step_of(result, joint)
     t = result.t
@@ -1037,6 +1041,8 @@ def make_figures(
     results: Mapping[str, Result], windows: Windows = FULL_WINDOWS, quick: bool = False
 ) -> dict:
     """fig05 ... fig12 from the runs of :func:`reproduce` (name -> Figure); quick ones say so."""
+    from excavsim import plots
+
     comp, uncomp = results["levelling-compensated"], results["levelling-uncompensated"]
     labels = (
         f"with contour compensation (W1 = {PAPER_WEIGHTS[0]:g}, W2 = {PAPER_WEIGHTS[1]:g})",
