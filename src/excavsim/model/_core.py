@@ -207,21 +207,20 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
     du = ku - mu
     dv = kv - mv
     d = math.sqrt(du * du + dv * dv)
+    # unit vector M -> K (one division instead of six)
+    eu = du / d
+    ev = dv / d
     lmn = P[FB_ROCKER_LENGTH]
     lkn = P[FB_LINK]
-    along = (lmn * lmn - lkn * lkn + d * d) / (2.0 * d)
+    along = 0.5 * ((lmn * lmn - lkn * lkn) / d + d)
     h = math.sqrt(lmn * lmn - along * along)
-    bu = mu + along * du / d
-    bv = mv + along * dv / d
+    bu = mu + along * eu
+    bv = mv + along * ev
     # N: the circle intersection on the side of larger v
-    n1u = bu - h * dv / d
-    n1v = bv + h * du / d
-    n2u = bu + h * dv / d
-    n2v = bv - h * du / d
-    if n1v >= n2v:
-        nu, nv = n1u, n1v
+    if eu >= 0.0:
+        nu, nv = bu - h * ev, bv + h * eu
     else:
-        nu, nv = n2u, n2v
+        nu, nv = bu + h * ev, bv - h * eu
     cu = nu - P[FB_BASE]
     cv = nv - P[FB_BASE + 1]
     length = math.sqrt(cu * cu + cv * cv)
@@ -232,11 +231,8 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
     a12 = nv - kv
     a21 = nu - mu
     a22 = nv - mv
-    rhs1 = a11 * kdu + a12 * kdv
-    det = a11 * a22 - a12 * a21
-    ndu = rhs1 * a22 / det
-    ndv = -rhs1 * a21 / det
-    return length, (cu * ndu + cv * ndv) / length
+    rhs1 = (a11 * kdu + a12 * kdv) / (a11 * a22 - a12 * a21)
+    return length, (cu * rhs1 * a22 - cv * rhs1 * a21) / length
 
 
 @_jit_inline
@@ -316,11 +312,11 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
     A22 = D11 * D33 - D13 * D13
     A23 = D12 * D13 - D11 * D23
     A33 = D11 * D22 - D12 * D12
-    det = D11 * A11 + D12 * A12 + D13 * A13
+    inv_det = 1.0 / (D11 * A11 + D12 * A12 + D13 * A13)
     return (
-        (A11 * b1 + A12 * b2 + A13 * b3) / det,
-        (A12 * b1 + A22 * b2 + A23 * b3) / det,
-        (A13 * b1 + A23 * b2 + A33 * b3) / det,
+        (A11 * b1 + A12 * b2 + A13 * b3) * inv_det,
+        (A12 * b1 + A22 * b2 + A23 * b3) * inv_det,
+        (A13 * b1 + A23 * b2 + A33 * b3) * inv_det,
     )
 
 
