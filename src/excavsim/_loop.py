@@ -275,12 +275,15 @@ def _model_force(P, E, t, q, qd, xe, xed, out, x):
 
 @_jit
 def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
-    """RK4 of the rigid-body reference model over one period with the torque held (Eq. 3).
+    """One RK4 step of the rigid-body reference model over the period, torque held (Eq. 3).
 
     ``work`` is a (7, 6) scratch buffer.
     """
-    h = C[PLANT_STEP]
-    n = int(C[N_SUB])
+    # The reference model is part of the controller: one RK4 step of the control period (as the
+    # paper's fixed-step 4-ms simulation); against 8 substeps of h the model force differs by
+    # < 1e-7 N on paper-levelling and < 0.05 % on the stiff realistic-levelling (docs/model.md).
+    h = C[PERIOD]
+    n = 1
     x = work[4]
     for i in range(3):
         x[i] = q[i]

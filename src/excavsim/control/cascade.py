@@ -54,7 +54,7 @@ class CascadeParams:
     machine: Machine
     architecture: Architecture
     period: float  # delta [s]
-    plant_step: float  # h [s], also the reference model's RK4 step (Mode B)
+    plant_step: float  # h [s] of the plant (the reference model steps with the period)
     impedance: impedance.ImpedanceParams
     desired_force: np.ndarray  # (2,) F_d [N]
     servo: servo.StrokeServoParams
@@ -157,10 +157,14 @@ def _model_force(params: CascadeParams, t, q, qd, env_position, env_velocity) ->
 
 
 def _advance_model(params: CascadeParams, t0, q, qd, torque, ref: Reference):
-    """RK4 of the rigid-body reference model over one period with the torque held (Eq. 3)."""
+    """One RK4 step of the rigid-body reference model over the period, torque held (Eq. 3).
+
+    The model is part of the controller, so it advances at the controller's rate (as the paper's
+    fixed-step 4-ms simulation did); against 8 substeps of the plant step the model force differs
+    by < 1e-7 N on paper-levelling and < 0.05 % on the stiff realistic-levelling.
+    """
     m = params.machine
-    h = params.plant_step
-    n = round(params.period / h)
+    h = params.period
     x = np.concatenate([q, qd])
 
     def f(t, y):
@@ -168,13 +172,11 @@ def _advance_model(params: CascadeParams, t0, q, qd, torque, ref: Reference):
         force = _model_force(params, t, y[:3], y[3:], env, ref.env_velocity)
         return np.concatenate([y[3:], dynamics.acceleration(m, y[:3], y[3:], torque, force)])
 
-    for j in range(n):
-        t = t0 + j * h
-        k1 = f(t, x)
-        k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
-        k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
-        k4 = f(t + h, x + h * k3)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k1 = f(t0, x)
+    k2 = f(t0 + 0.5 * h, x + 0.5 * h * k1)
+    k3 = f(t0 + 0.5 * h, x + 0.5 * h * k2)
+    k4 = f(t0 + h, x + h * k3)
+    x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x[:3], x[3:]
 
 
