@@ -4,12 +4,18 @@
 
     excavsim reproduce [--out DIR] [--quick]      the paper's Section 4: figures, claims, metrics
     excavsim run SCENARIO [--out DIR] [--format csv|parquet]
+    excavsim sweep SCENARIO (--vary KEY=LO:HI:N ... | --random KEY=LO:HI ... --samples N [--seed S])
+                   [--out results.parquet] [--resume] [--workers W] [--chunk-size C] [--dask ADDRESS]
     excavsim scenarios                            the built-in scenarios
     excavsim show NAME                            a built-in's TOML, to copy and edit
 
 Exit codes: 0 done; 1 a run left the model's valid range (the Stop message is printed); 2 bad input
 (unknown scenario, invalid scenario or machine file, bad option), reported on one line of stderr,
 without a traceback and before any file is written.
+
+``sweep`` exits 0 when every run is in its table, including runs that left the valid range (rows
+with status ``stopped`` and the reason); 130 when interrupted (the finished chunks are kept, and
+``--resume`` continues).
 
 A run that stops early writes its truncated record under names that say so,
 ``signals.stopped.<ext>`` and ``metrics.stopped.json`` (``"complete": false`` and the Stop message
@@ -29,7 +35,15 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 from rich.text import Text
 
@@ -76,10 +90,11 @@ def _bad_input():
     """Turn the library's input errors into :class:`BadInput` (one line, exit 2)."""
     from excavsim.machine import MachineError
     from excavsim.scenario import ScenarioError
+    from excavsim.variation import SweepError
 
     try:
         yield
-    except (ScenarioError, MachineError) as exc:
+    except (ScenarioError, MachineError, SweepError) as exc:
         raise BadInput(str(exc)) from None
 
 
@@ -261,6 +276,153 @@ def run(
     if result.stop is not None:
         _error(result.stop.message)
         raise typer.Exit(EXIT_STOPPED)
+
+
+# --- sweep --------------------------------------------------------------------------------------
+
+
+def _sweep_rows(table, elapsed_s: float, ran: int) -> list[tuple[str, str]]:
+    """The few lines worth printing after a sweep: counts, why runs stopped, headline metrics."""
+    import numpy as np
+
+    from excavsim.sweep_plots import headline_metrics
+
+    status = table.column("status").to_pylist()
+    rate = f", {ran / elapsed_s:.1f} runs/s" if ran else ""
+    rows = [
+        ("runs", f"{len(status)} in the table ({ran} simulated now in {elapsed_s:.1f} s{rate})")
+    ]
+    for name in ("complete", "stopped", "invalid"):
+        rows.append((name, str(status.count(name))))
+    causes = [c for c in table.column("stop_cause").to_pylist() if c]
+    for cause in sorted(set(causes)):
+        rows.append((f"  stopped: {cause}", str(causes.count(cause))))
+    ok = np.array([s == "complete" for s in status])
+    for column, label in headline_metrics(table):
+        v = np.array([np.nan if x is None else float(x) for x in table.column(column).to_pylist()])
+        v = v[ok & np.isfinite(v)]
+        if v.size:
+            rows.append(
+                (label, f"median {np.median(v):.4g} (min {v.min():.4g}, max {v.max():.4g})")
+            )
+    return rows
+
+
+@app.command()
+def sweep(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a .toml file.")],
+    vary: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--vary",
+            help="Grid axis KEY=LO:HI:N or KEY=V1,V2,...; repeat for a Cartesian product. KEY is "
+            "a dotted key of the scenario file, KEY\\[i] an element; LO, HI may be in % of the "
+            "file's value.",
+        ),
+    ] = None,
+    random_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--random",
+            help="Random axis KEY=LO:HI (uniform), KEY=normal:MEAN:SD, or in %: KEY=-20%:+20%.",
+        ),
+    ] = None,
+    samples: Annotated[
+        int | None, typer.Option("--samples", help="Number of random runs (with --random).")
+    ] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random samples.")] = 0,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Results table \\[default: out/<scenario>-sweep/results.parquet]; the figure goes "
+            "beside it (.png).",
+        ),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Continue the interrupted sweep under --out.")
+    ] = False,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Local worker processes \\[default: all cores].")
+    ] = None,
+    chunk_size: Annotated[
+        int | None, typer.Option("--chunk-size", help="Runs per chunk \\[default: up to 25].")
+    ] = None,
+    dask: Annotated[
+        str | None,
+        typer.Option("--dask", help="Run the chunks on the Dask scheduler at ADDRESS instead."),
+    ] = None,
+) -> None:
+    """Run a grid or random samples of a scenario in parallel; one table row per run."""
+    import time
+
+    from excavsim import sweep as sw
+    from excavsim.scenario import load_scenario
+
+    state: dict = {}
+    client = None
+    target = out
+    try:
+        with _bad_input():
+            sc = load_scenario(scenario)
+        target = out if out is not None else Path("out") / f"{sc.name}-sweep" / "results.parquet"
+        bar = Progress(
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            console=_stderr(),
+            transient=True,
+        )
+
+        def progress(done: int, total: int) -> None:
+            if "task" not in state:  # start at the runs a resume found, so the ETA is of the rest
+                state["task"] = bar.add_task(f"sweeping {sc.name}", total=total, completed=done)
+                state["first"] = done
+            bar.update(state["task"], completed=done)
+            state["done"] = done
+
+        start = time.perf_counter()
+        with _bad_input():
+            if dask is not None:
+                client = sw.connect(dask)
+            with bar:
+                table = sw.sweep(
+                    sc,
+                    vary=vary or None,
+                    random=random_ or None,
+                    samples=samples,
+                    seed=seed if random_ else None,
+                    workers=workers,
+                    client=client,
+                    out=target,
+                    resume=resume,
+                    progress=progress,
+                    chunk_size=chunk_size,
+                )
+    except BadInput as exc:
+        raise _fail(exc) from None
+    except KeyboardInterrupt:
+        done = state.get("done", 0)
+        kept = f" in {target}.parts" if target is not None else ""
+        _error(f"interrupted: {done} runs kept{kept}; continue with the same command and --resume")
+        raise typer.Exit(130) from None
+    finally:
+        if client is not None:
+            client.close()
+    elapsed = time.perf_counter() - start
+    ran = state.get("done", 0) - state.get("first", 0)
+    result = Table(title=f"sweep of {sc.name}")
+    result.add_column("")
+    result.add_column("value")
+    for name, value in _sweep_rows(table, elapsed, ran):
+        result.add_row(Text(name), Text(value))
+    console = _stdout()
+    console.print(result)
+    console.print(Text(f"wrote {target} and {sw.figure_path(target)}"))
 
 
 # --- scenarios, show ----------------------------------------------------------------------------

@@ -1,0 +1,134 @@
+"""Sweep speed: 1000 runs of ``paper-levelling`` through ``excavsim.sweep`` against a plain loop.
+
+The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1), each the full
+10-s task (delta = 4 ms, h = 0.5 ms: 20 000 plant steps a run), written in chunks to a temporary
+``results.parquet`` with its figure, as ``excavsim sweep`` does. Measured:
+
+* the sweep on every core (the default), start to finish (worker start-up, chunks, merge, figure);
+* the sweep with one worker, in this process, on the first ``--baseline`` runs (default 100);
+* the same first runs one by one the way a user would write it: ``with_value`` per changed key,
+  ``excavsim.simulate.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
+  rows of the sweep are checked to hold the same metrics;
+* for reference, the kernel alone (``_loop.run`` of one setup, median) and the validation of one
+  variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s.
+
+Run: ``.venv/bin/python benchmarks/bench_sweep.py [--runs N] [--baseline M]``. Wall clock on a
+shared machine: the load average is recorded beside the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from excavsim import _loop
+from excavsim.model.plant import Backend
+from excavsim.reproduce import run_metrics, windows_for
+from excavsim.scenario import Scenario, load_scenario
+from excavsim.simulate import build, simulate
+from excavsim.sweep import default_workers, sweep
+from excavsim.variation import make_plan, parse_axes
+
+SCENARIO = "paper-levelling"
+SPECS = ["machine.boom.mass=-20%:+20%", "machine.hydraulics.bulk_modulus=-20%:+20%"]
+SEED = 1
+RESULTS = Path(__file__).with_name("results") / "bench_sweep.json"
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def one_by_one(base: Scenario, plan, ids) -> list[dict]:
+    """The user's loop: with_value per key, simulate, run_metrics."""
+    metrics = []
+    for i in ids:
+        scenario = base
+        for target, value in zip(plan.targets, plan.values[i], strict=True):
+            scenario = scenario.with_value(target.key, target.nominal * (1.0 + value / 100.0))
+        result = simulate(scenario, backend=Backend.COMPILED)
+        metrics.append(run_metrics(result, windows_for(scenario)))
+    return metrics
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=1000)
+    parser.add_argument("--baseline", type=int, default=100)
+    args = parser.parse_args()
+    base = load_scenario(SCENARIO)
+    steps_per_run = round(base.timing.duration / base.timing.plant_step)
+    plan = make_plan(base, random=parse_axes(SPECS, "random"), samples=args.runs, seed=SEED)
+    n_base = min(args.baseline, args.runs)
+    load_before = os.getloadavg()
+
+    setup = build(base)
+    kernel_s = _median_time(lambda: _loop.run(setup), 10)
+    template = plan.variants.template
+    validate_s = _median_time(lambda: Scenario.from_dict(copy.deepcopy(template)), 10)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "results.parquet"
+        start = time.perf_counter()
+        table = sweep(SCENARIO, random=SPECS, samples=args.runs, seed=SEED, out=out)
+        sweep_s = time.perf_counter() - start
+        assert table.num_rows == args.runs and out.exists() and out.with_suffix(".png").exists()
+    statuses = table.column("status").to_pylist()
+
+    start = time.perf_counter()
+    serial = sweep(SCENARIO, random=SPECS, samples=n_base, seed=SEED, workers=1)
+    serial_s = time.perf_counter() - start
+
+    start = time.perf_counter()
+    loop = one_by_one(base, plan, range(n_base))
+    loop_s = time.perf_counter() - start
+    rows = table.slice(0, n_base).to_pylist()
+    for row, m in zip(rows, loop, strict=True):  # the same runs
+        assert row["contour_error_rms_mm"] == m["contour_error_rms_mm"]
+        assert row["tracking_error_rms_mm.norm"] == m["tracking_error_rms_mm"]["norm"]
+    assert serial.equals(table.slice(0, n_base))
+
+    runs_per_s = args.runs / sweep_s
+    loop_runs_per_s = n_base / loop_s
+    report = {
+        "run": f"{SCENARIO}, 10 s, delta = 4 ms, h = 0.5 ms ({steps_per_run} plant steps a run); "
+        f"random {', '.join(SPECS)}, seed {SEED}",
+        "cores": default_workers(),
+        "load_average_before": [round(x, 2) for x in load_before],
+        "load_average_after": [round(x, 2) for x in os.getloadavg()],
+        "runs": args.runs,
+        "complete": statuses.count("complete"),
+        "sweep_s": sweep_s,
+        "sweep_runs_per_s": runs_per_s,
+        "sweep_plant_steps_per_s": runs_per_s * steps_per_run,
+        "serial_sweep_runs": n_base,
+        "serial_sweep_runs_per_s": n_base / serial_s,
+        "one_by_one_runs": n_base,
+        "one_by_one_runs_per_s": loop_runs_per_s,
+        "one_by_one_1000_runs_s_scaled": 1000 / loop_runs_per_s,
+        "speedup_over_one_by_one": runs_per_s / loop_runs_per_s,
+        "kernel_s": kernel_s,
+        "validate_variant_s": validate_s,
+        "bound_runs_per_s_all_cores": default_workers() / (kernel_s + validate_s),
+        "bound_runs_per_s_kernel_only": default_workers() / kernel_s,
+    }
+    RESULTS.parent.mkdir(exist_ok=True)
+    RESULTS.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    for key, value in report.items():
+        print(f"{key:36s} {value:.4g}" if isinstance(value, float) else f"{key:36s} {value}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,368 @@
+"""Batch studies: N variants of a scenario, in parallel, one table row per run.
+
+::
+
+    from excavsim.sweep import sweep
+
+    table = sweep("paper-levelling", vary=["controller.servo.proportional_gain[1]=100:220:7"])
+    table = sweep(
+        "paper-levelling",
+        random=["machine.boom.mass=-20%:+20%", "machine.hydraulics.bulk_modulus=normal:0%:10%"],
+        samples=1000, seed=1, out="out/robust/results.parquet",
+    )
+
+The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.variation`. Each run is
+validated like a file, simulated with the compiled closed loop (:func:`excavsim.simulate.simulate`,
+no Python per step) and scored by :func:`excavsim.reproduce.run_metrics`. A row holds the run id,
+its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
+not a valid scenario), the reason, the varied values, the seed and every metric, flattened to
+dotted column names (``tracking_error_rms_mm.norm``, ``force.model.scoring.mean_error_N[1]``).
+
+Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default; one
+worker runs in this process) or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a
+scheduler address). With ``out`` every finished chunk is written at once (:mod:`excavsim.sweep_store`),
+so an interrupted sweep keeps its chunks and ``resume=True`` runs only the missing ones; the merged
+table and its summary figure (:mod:`excavsim.sweep_plots`) are written beside each other.
+
+Why processes and not threads: the kernel releases the GIL, but validating a variant (the reach
+check of every path sample, the machine's stroke check) is ~23 ms of Python per run, as long as
+a 10-s run of the kernel, so threads would serialise on it.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import math
+import multiprocessing
+import os
+import signal
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from excavsim.scenario import Scenario, ScenarioError, load_scenario
+from excavsim.sweep_store import ChunkStore, rows_to_table, with_metadata
+from excavsim.variation import Plan, SweepError, Variants, make_plan, parse_axes
+
+__all__ = ["SweepError", "Progress", "sweep", "run_chunk", "figure_path"]
+
+#: ``progress(done, total)``: runs finished (including those found on resume) out of all runs.
+Progress = Callable[[int, int], None]
+
+_MAX_CHUNK = 25  # runs per chunk at most: ~1 s of work for a 10-s run, so little is lost on a stop
+_DROPPED = {"scenario", "complete", "stop"}  # metrics the leading columns already say
+
+
+# ------------------------------------------------------------------------------------ one run
+def _flatten(value: Any, prefix: str, out: dict) -> None:
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _flatten(v, f"{prefix}.{k}" if prefix else str(k), out)
+    elif isinstance(value, list | tuple | np.ndarray):
+        for i, v in enumerate(value):
+            _flatten(v, f"{prefix}[{i}]", out)
+    elif value is None:  # e.g. a force block of a window the run did not reach: null anyway
+        return
+    elif isinstance(value, np.generic):
+        out[prefix] = value.item()
+    else:
+        out[prefix] = value
+
+
+def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[Any]) -> dict:
+    """One run of a sweep: build the variant, simulate it (compiled), score it; its row."""
+    from excavsim.model.plant import Backend
+    from excavsim.reproduce import run_metrics, windows_for
+    from excavsim.simulate import simulate
+
+    row: dict[str, Any] = {"run_id": run_id, "status": "complete", "reason": None}
+    row.update(stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)
+    row.update({a.key: v for a, v in zip(variants.axes, values, strict=True)})
+    try:
+        scenario = variants.build(values, run_id)
+    except ScenarioError as exc:
+        row.update(status="invalid", reason=" ".join(str(exc).split()))
+        return row
+    result = simulate(scenario, backend=Backend.COMPILED)
+    if result.stop is not None:
+        stop = result.stop
+        row.update(status="stopped", reason=stop.message, stop_cause=stop.cause.value)
+        row.update(stop_time_s=float(stop.time), stop_where=stop.where)
+    try:
+        metrics = run_metrics(result, windows_for(scenario))
+    except ValueError as exc:  # e.g. a stroke step stopped before its step: nothing to score
+        row["reason"] = "; ".join(filter(None, [row["reason"], f"no metrics: {exc}"]))
+        return row
+    flat: dict[str, Any] = {}
+    _flatten({k: v for k, v in metrics.items() if k not in _DROPPED}, "", flat)
+    row.update(flat)
+    return row
+
+
+def run_chunk(
+    variants: Variants, seed: int | None, runs: Sequence[tuple[int, Sequence[Any]]]
+) -> list[dict]:
+    """Rows of ``runs`` ((run_id, values), ...); the function sent to the workers."""
+    return [run_one(variants, seed, run_id, values) for run_id, values in runs]
+
+
+def _quiet_worker() -> None:
+    """Pool worker start: Ctrl-C is the parent's to handle (it stops the sweep between chunks)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ------------------------------------------------------------------------------------ executors
+class _Serial:
+    """One worker: the runs in this process, no pool (also the reference the tests compare)."""
+
+    def submit(self, fn, *args):
+        future: cf.Future = cf.Future()
+        future.set_result(fn(*args))
+        return future
+
+    def as_completed(self, futures):
+        return iter(futures)
+
+    def close(self):
+        pass
+
+
+class _Local:
+    """A pool of ``n`` worker processes on this machine (spawned: no fork of a threaded parent)."""
+
+    def __init__(self, n: int):
+        ctx = multiprocessing.get_context("spawn")
+        self.pool = cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_quiet_worker)
+
+    def submit(self, fn, *args):
+        return self.pool.submit(fn, *args)
+
+    def as_completed(self, futures):
+        return cf.as_completed(futures)
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class _Dask:
+    """Chunks sent to a Dask cluster; the rows come back here and are written here."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def as_completed(self, futures):
+        from distributed import as_completed
+
+        return as_completed(futures)
+
+    def close(self):
+        pass
+
+
+def connect(address: str):
+    """A ``dask.distributed.Client`` for a scheduler ``address``; :class:`SweepError` if none."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepError(
+            "--dask needs dask.distributed; install it with pip install 'excavsim[dask]'"
+        ) from None
+    try:
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(
+            f"--dask {address}: cannot connect ({' '.join(str(exc).split())})"
+        ) from None
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+# ------------------------------------------------------------------------------------ the sweep
+def _manifest(plan: Plan, base: Scenario) -> dict:
+    return {
+        "format": 1,
+        "scenario": plan.name,
+        "scenario_sha256": hashlib.sha256(base.source.encode("utf-8")).hexdigest(),
+        "kind": plan.kind,
+        "specs": [a.spec for a in plan.axes],
+        "keys": list(plan.keys),
+        "samples": plan.samples,
+        "seed": plan.seed,
+        "runs": len(plan),
+        "units": _units(plan),
+        "duration_s": base.timing.duration,
+        "plant_step_s": base.timing.plant_step,
+    }
+
+
+def _units(plan: Plan) -> dict[str, str]:
+    return {
+        a.key: "%" if a.relative else (t.unit or "")
+        for a, t in zip(plan.axes, plan.targets, strict=True)
+        if a.relative or t.unit
+    }
+
+
+def _chunks(ids: Sequence[int], size: int) -> Iterator[list[int]]:
+    for i in range(0, len(ids), size):
+        yield list(ids[i : i + size])
+
+
+def figure_path(out: str | Path) -> Path:
+    """Where the summary figure of a sweep written to ``out`` goes: ``out`` with ``.png``."""
+    return Path(out).with_suffix(".png")
+
+
+def sweep(
+    scenario: str | Path | Scenario,
+    vary: Sequence[str] | Mapping[str, Any] | None = None,
+    random: Sequence[str] | Mapping[str, str] | None = None,
+    samples: int | None = None,
+    seed: int | None = None,
+    workers: int | None = None,
+    client: Any = None,
+    out: str | Path | None = None,
+    resume: bool = False,
+    progress: Progress | None = None,
+    chunk_size: int | None = None,
+    figure: bool = True,
+) -> pa.Table:
+    """Run every variant of ``scenario`` a grid or random samples ask for; one row per run.
+
+    Parameters
+    ----------
+    scenario : a built-in name, a scenario file, or a :class:`Scenario`
+    vary : grid axes, ``["KEY=LO:HI:N", "KEY=V1,V2"]`` or ``{KEY: "LO:HI:N" or [values]}``;
+        combined as a Cartesian product (:mod:`excavsim.variation`)
+    random : random axes, ``["KEY=LO:HI", "KEY=normal:MEAN:SD", "KEY=-20%:+20%"]``; not with ``vary``
+    samples : number of random runs; ``seed`` (default 0) seeds them
+    workers : local worker processes (default: every core); 1 runs in this process
+    client : a ``dask.distributed.Client`` or a scheduler address: run the chunks there instead
+    out : the results table (``.parquet``); chunks go to ``<out>.parts/`` while the sweep runs,
+        the summary figure to ``<out>`` with ``.png``. None: nothing is written.
+    resume : continue the sweep already under ``out`` (the same sweep, checked), skipping its runs
+    progress : called as ``progress(done, total)`` after each chunk; an exception it raises stops
+        the sweep (the chunks written so far stay)
+    chunk_size : runs per chunk (default: up to 25, at least 4 chunks per worker)
+    figure : write the summary figure beside ``out``
+
+    Returns
+    -------
+    pyarrow.Table sorted by ``run_id``; the sweep's definition in the schema metadata
+    (``excavsim.sweep``), the varied KEYs' units in their fields' metadata.
+
+    Raises :class:`SweepError` or :class:`ScenarioError` (one line) before any run for bad input.
+    """
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    plan = make_plan(base, parse_axes(vary, "grid"), parse_axes(random, "random"), samples, seed)
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
+        raise SweepError(f"--workers {workers}: must be a whole number >= 1")
+    if chunk_size is not None and (
+        isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1
+    ):
+        raise SweepError(f"--chunk-size {chunk_size}: must be a whole number >= 1")
+    if resume and out is None:
+        raise SweepError("resume needs out, the results file of the sweep to continue")
+    manifest = _manifest(plan, base)
+    if out is not None and figure_path(out) == Path(out):
+        raise SweepError(f"--out {out}: the table needs another suffix than the figure's .png")
+    store = ChunkStore(out, manifest, resume) if out is not None else None
+    own_client = isinstance(client, str)
+    if own_client:
+        client = connect(client)
+    try:
+        return _run(plan, manifest, store, client, workers, progress, chunk_size, out, figure)
+    finally:
+        if own_client:
+            client.close()
+
+
+def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figure) -> pa.Table:
+    units = manifest["units"]
+    n_workers = workers or default_workers()
+    if client is not None:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+
+    done_ids = store.finished_ids() if store is not None else set()
+    todo = [i for i in range(len(plan)) if i not in done_ids]
+    size = chunk_size or max(1, min(_MAX_CHUNK, math.ceil(len(todo) / (4 * n_workers))))
+    rows: list[dict] = []
+    total = len(plan)
+    done = total - len(todo)
+    if progress is not None:
+        progress(done, total)
+    if todo:
+        if store is not None:
+            store.start()
+        executor = _executor(client, n_workers, len(todo), size)
+        args = (plan.variants, plan.seed)
+        futures: list = []
+        try:
+            # One worker: each chunk runs when the loop asks for it, so a stop takes effect at once.
+            if isinstance(executor, _Serial):
+                finished: Iterator = (
+                    executor.submit(run_chunk, *args, _runs(plan, c)) for c in _chunks(todo, size)
+                )
+            else:
+                futures = [
+                    executor.submit(run_chunk, *args, _runs(plan, c)) for c in _chunks(todo, size)
+                ]
+                finished = executor.as_completed(futures)
+            for future in finished:
+                try:
+                    chunk = future.result()
+                except BrokenProcessPool:
+                    raise SweepError(
+                        "a worker process died before finishing its runs; from a script, call "
+                        "sweep() under if __name__ == '__main__': (the spawned workers import the "
+                        "script), or give workers=1"
+                    ) from None
+                if store is not None:
+                    store.write(chunk)
+                else:
+                    rows.extend(chunk)
+                done += len(chunk)
+                if progress is not None:
+                    progress(done, total)
+        finally:
+            for f in futures:
+                f.cancel()
+            executor.close()
+    if store is not None:
+        table = store.merge(units)
+    else:
+        table = with_metadata(rows_to_table(rows), manifest, units)
+    if out is not None and figure:
+        from excavsim import plots
+        from excavsim.sweep_plots import summary_figure
+
+        plots.save(summary_figure(table), figure_path(out))
+    return table
+
+
+def _executor(client, n_workers: int, n_runs: int, size: int):
+    if client is not None:
+        return _Dask(client)
+    if n_workers == 1 or n_runs <= size:
+        return _Serial()
+    return _Local(min(n_workers, math.ceil(n_runs / size)))
+
+
+def _runs(plan: Plan, ids: Sequence[int]) -> list[tuple[int, tuple]]:
+    return [(i, plan.values[i]) for i in ids]

@@ -1,0 +1,191 @@
+"""The results of a sweep on disk: chunk files while it runs, one Parquet table when it is done.
+
+For ``--out results.parquet`` the finished chunks go to ``results.parquet.parts/`` as
+``part-NNNNN.parquet`` (one row per run), each written under a temporary name and renamed, beside
+``sweep.json``, the sweep's definition (the manifest). An interrupted sweep keeps every chunk it
+finished; resuming checks the manifest is the same sweep and skips the run ids already in the
+chunks. When every run is in, the chunks are merged, sorted by ``run_id``, into ``results.parquet``
+(the manifest in its schema metadata under ``excavsim.sweep``) and the ``.parts`` folder is removed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from excavsim.variation import SweepError
+
+MANIFEST_KEY = b"excavsim.sweep"
+#: Columns every row has, first, in this order (then the varied KEYs, then the metrics).
+LEADING = ("run_id", "status", "reason", "stop_cause", "stop_time_s", "stop_where", "seed")
+
+
+def parts_dir(out: Path) -> Path:
+    """The folder of a sweep's chunk files, ``<out>.parts``."""
+    return out.with_name(out.name + ".parts")
+
+
+def _differs(old: Mapping, new: Mapping) -> str:
+    for key in sorted(set(old) | set(new)):
+        if old.get(key) != new.get(key):
+            return key
+    return ""
+
+
+def rows_to_table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
+    """A table of ``rows`` (dicts); the union of their keys, missing entries null."""
+    names: dict[str, None] = {}
+    for row in rows:
+        names.update(dict.fromkeys(row))
+    return pa.table({n: pa.array([row.get(n) for row in rows]) for n in names})
+
+
+def _ordered(table: pa.Table, keys: Sequence[str]) -> pa.Table:
+    first = [c for c in (*LEADING[:2], *keys, *LEADING[2:]) if c in table.column_names]
+    rest = [c for c in table.column_names if c not in first]
+    return table.select(first + rest)
+
+
+def with_metadata(table: pa.Table, manifest: Mapping, units: Mapping[str, str]) -> pa.Table:
+    """``table`` sorted by run id, its columns ordered, the manifest and the KEY units attached."""
+    table = _ordered(table.sort_by("run_id"), manifest["keys"])
+    fields = []
+    for f in table.schema:
+        unit = units.get(f.name)
+        fields.append(f.with_metadata({"unit": unit}) if unit else f)
+    meta = {MANIFEST_KEY: json.dumps(manifest).encode("utf-8")}
+    return table.cast(pa.schema(fields, metadata=meta))
+
+
+def manifest_of(table: pa.Table) -> dict | None:
+    """The sweep definition stored in a results table, None if it has none."""
+    meta = table.schema.metadata or {}
+    raw = meta.get(MANIFEST_KEY)
+    return None if raw is None else json.loads(raw)
+
+
+def _write_atomic(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def concat(tables: Iterable[pa.Table]) -> pa.Table:
+    """Chunks with possibly different columns (a chunk of stopped runs lacks some metrics)."""
+    return pa.concat_tables(list(tables), promote_options="permissive")
+
+
+class ChunkStore:
+    """The chunk files of one sweep under ``out``; see the module docstring.
+
+    Opening checks, before anything is written: without ``resume``, neither ``out`` nor its
+    ``.parts`` folder may exist; with ``resume``, what exists must be this sweep (same manifest).
+    """
+
+    def __init__(self, out: str | Path, manifest: Mapping, resume: bool):
+        self.out = Path(out)
+        self.parts = parts_dir(self.out)
+        self.manifest = dict(manifest)
+        self.complete_table: pa.Table | None = None  # set when ``out`` already holds this sweep
+        if self.out.exists() and self.out.is_dir():
+            raise SweepError(
+                f"--out {self.out}: is a folder; give a file name like results.parquet"
+            )
+        if not resume:
+            for p in (self.out, self.parts):
+                if p.exists():
+                    raise SweepError(
+                        f"--out {self.out}: {p} exists; give --resume to continue that sweep, or "
+                        "remove it"
+                    )
+            return
+        if self.parts.exists():
+            self._check(self._read_manifest(), str(self.parts / "sweep.json"))
+        elif self.out.exists():
+            try:
+                table = pq.read_table(self.out)
+            except (OSError, pa.ArrowException) as exc:
+                raise SweepError(
+                    f"--resume: {self.out}: not a readable Parquet file ({exc})"
+                ) from None
+            old = manifest_of(table)
+            if old is None:
+                raise SweepError(f"--resume: {self.out}: not the table of an excavsim sweep")
+            self._check(old, str(self.out))
+            self.complete_table = table
+
+    def _read_manifest(self) -> dict:
+        path = self.parts / "sweep.json"
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise SweepError(
+                f"--resume: {path}: missing or unreadable; remove {self.parts}"
+            ) from None
+
+    def _check(self, old: Mapping, where: str) -> None:
+        key = _differs(old, self.manifest)
+        if key:
+            raise SweepError(
+                f"--resume: {where} is a different sweep ({key}: {old.get(key)!r} there, "
+                f"{self.manifest.get(key)!r} now); give another --out or the same sweep"
+            )
+
+    def start(self) -> None:
+        """Create the ``.parts`` folder and its manifest (idempotent)."""
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.parts.mkdir(exist_ok=True)
+        path = self.parts / "sweep.json"
+        if not path.exists():
+            tmp = path.with_name(".sweep.json.tmp")
+            tmp.write_text(json.dumps(self.manifest, indent=2) + "\n", encoding="utf-8")
+            os.replace(tmp, path)
+        for stale in self.parts.glob(".*.tmp"):  # a chunk cut off mid-write
+            stale.unlink(missing_ok=True)
+
+    def _chunk_files(self) -> list[Path]:
+        return sorted(self.parts.glob("part-*.parquet")) if self.parts.exists() else []
+
+    def finished(self) -> pa.Table | None:
+        """Every row already written (in the chunks, or the complete table); None if none."""
+        if self.complete_table is not None:
+            return self.complete_table
+        files = self._chunk_files()
+        return concat(pq.read_table(f) for f in files) if files else None
+
+    def finished_ids(self) -> set[int]:
+        table = self.finished()
+        return set() if table is None else set(table.column("run_id").to_pylist())
+
+    def write(self, rows: Sequence[Mapping[str, Any]]) -> Path:
+        """Write one chunk of rows under the next free part number; returns its path."""
+        files = self._chunk_files()
+        number = 1 + max((int(f.stem.split("-")[1]) for f in files), default=-1)
+        path = self.parts / f"part-{number:05d}.parquet"
+        _write_atomic(rows_to_table(rows), path)
+        return path
+
+    def merge(self, units: Mapping[str, str]) -> pa.Table:
+        """Merge the chunks into ``out`` (atomically), remove the ``.parts`` folder; the table."""
+        table = self.finished()
+        if table is None:
+            raise SweepError(f"{self.parts}: no finished runs to merge")
+        if self.complete_table is None:
+            ids = table.column("run_id").to_pylist()
+            if len(set(ids)) != len(ids):
+                raise SweepError(f"{self.parts}: a run id appears twice; remove the folder")
+            table = with_metadata(table, self.manifest, units)
+            _write_atomic(table, self.out)
+            shutil.rmtree(self.parts, ignore_errors=True)
+        return table

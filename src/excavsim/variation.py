@@ -1,0 +1,496 @@
+"""What a sweep varies: the KEY syntax, where each KEY points in the scenario file, and the runs.
+
+A KEY is a dotted path into the scenario file, exactly as :meth:`Scenario.with_value` takes it
+(``controller.servo.kind``, ``environment.stiffness_y.offset``, ``machine.boom.mass``), optionally
+followed by element indices for vector values (``controller.servo.proportional_gain[1]``, 0-based;
+``path.points[1][0]``). Values are in the file's units. A spec gives the values of one KEY:
+
+======================================  ==========================================================
+``KEY=LO:HI:N``                         grid: ``numpy.linspace(LO, HI, N)`` (to 12 digits), LO < HI
+``KEY=V1,V2,...``                       grid: the listed values (numbers, ``true``/``false``, text)
+``KEY=LO:HI`` or ``KEY=uniform:LO:HI``  random: uniform on [LO, HI), LO < HI
+``KEY=normal:MEAN:SD``                  random: normal, SD > 0
+======================================  ==========================================================
+
+A number with ``%`` is relative to the file's (nominal) value: ``machine.boom.mass=-20%:+20%`` samples
+the mass in [0.8, 1.2] x nominal, ``normal:0%:10%`` has mean nominal and SD 10 % of it. Both ends
+of a spec are relative or neither. A relative spec may address a whole vector (``proportional_gain``
+without an index): every element is scaled by the same factor. An absolute value needs a scalar,
+or one element ``KEY[i]``. The run table records the sampled number as written: the value in the
+file's unit, or the relative change in % (its unit then says ``%``).
+
+Grid axes combine as a Cartesian product (first KEY slowest). Random axes draw ``samples`` runs; each
+KEY has its own stream seeded by ``(seed, crc32(KEY))``, so the samples of a KEY depend only on
+the seed and the KEY, and the first n of N samples are the samples of a sweep of n.
+
+A variant is the scenario's parsed file with every change applied at once, read again by
+:meth:`Scenario.from_dict`: validated exactly like a file, whatever the order of the KEYs
+(``timing.duration`` and ``path.end_time`` may shorten together).
+"""
+
+from __future__ import annotations
+
+import copy
+import enum
+import itertools
+import math
+import re
+import tomllib
+import zlib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from excavsim.scenario import Scenario, ScenarioError
+
+
+class SweepError(ValueError):
+    """A sweep that cannot run as asked: a malformed spec, an empty range, N <= 0; one line."""
+
+
+class Distribution(enum.Enum):
+    """How a random axis draws its values."""
+
+    UNIFORM = "uniform"
+    NORMAL = "normal"
+
+
+@dataclass(frozen=True)
+class GridAxis:
+    """``values`` of one KEY, as written (numbers in the file's unit or in % when ``relative``)."""
+
+    key: str
+    values: tuple[Any, ...]
+    relative: bool
+    spec: str  # the text it was parsed from, "KEY=..."
+
+
+@dataclass(frozen=True)
+class RandomAxis:
+    """One KEY drawn at random: uniform on [a, b) or normal with mean a and SD b."""
+
+    key: str
+    distribution: Distribution
+    a: float
+    b: float
+    relative: bool
+    spec: str
+
+    def draw(self, seed: int, n: int) -> np.ndarray:
+        """The first ``n`` samples (n,) of this KEY's stream for ``seed``."""
+        rng = np.random.default_rng([seed, zlib.crc32(self.key.encode("utf-8"))])
+        if self.distribution is Distribution.UNIFORM:
+            return rng.uniform(self.a, self.b, n)
+        return rng.normal(self.a, self.b, n)
+
+
+Axis = GridAxis | RandomAxis
+
+_SPEC = re.compile(r"\s*(?P<key>[^=\s]+)\s*=(?P<body>.*)\Z", re.DOTALL)
+_KEY = re.compile(r"(?P<base>[A-Za-z0-9_\-]+(?:\.[A-Za-z0-9_\-]+)*)(?P<index>(?:\[\d+\])*)\Z")
+_NUMBER = re.compile(r"\s*(?P<num>[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(?P<pct>%?)\s*\Z")
+
+_GRID_FORMS = "KEY=LO:HI:N or KEY=V1,V2,..."
+_RANDOM_FORMS = "KEY=LO:HI, KEY=uniform:LO:HI or KEY=normal:MEAN:SD"
+
+
+def _split(text: str, option: str, forms: str) -> tuple[str, str]:
+    if not isinstance(text, str):
+        raise SweepError(f"{option} {text!r}: must be a text {forms}")
+    m = _SPEC.match(text)
+    if m is None or not m.group("body").strip():
+        raise SweepError(f"{option} {text!r}: malformed; expected {forms}")
+    key = m.group("key")
+    if _KEY.match(key) is None:
+        raise SweepError(
+            f"{option} {text!r}: malformed KEY {key!r}; give a dotted key of the scenario file, "
+            "with [i] for an element of a vector (e.g. controller.servo.proportional_gain[1])"
+        )
+    return key, m.group("body").strip()
+
+
+def _number(text: str, where: str) -> tuple[float, bool]:
+    m = _NUMBER.match(text)
+    if m is None:
+        raise SweepError(f"{where}: {text.strip()!r} is not a number (e.g. 1.5, -2e3, +20%)")
+    value = float(m.group("num"))
+    return value, bool(m.group("pct"))
+
+
+def _numbers(parts: Sequence[str], where: str) -> tuple[list[float], bool]:
+    parsed = [_number(p, where) for p in parts]
+    relative = {pct for _, pct in parsed}
+    if len(relative) > 1:
+        raise SweepError(f"{where}: give every number in % or none of them")
+    return [v for v, _ in parsed], relative.pop()
+
+
+def _scalar(text: str) -> Any:
+    """A listed grid value: a number, true/false, or a text."""
+    word = text.strip()
+    if word in ("true", "false"):
+        return word == "true"
+    if _NUMBER.match(word):
+        return word  # parsed with the others, so a list is all numbers or all texts
+    return word
+
+
+def parse_grid(text: str, option: str = "--vary") -> GridAxis:
+    """One grid spec ``KEY=LO:HI:N`` or ``KEY=V1,V2,...`` (see the module docstring)."""
+    key, body = _split(text, option, _GRID_FORMS)
+    where = f"{option} {text.strip()}"
+    if ":" in body:
+        parts = body.split(":")
+        if len(parts) != 3:
+            raise SweepError(f"{where}: malformed; expected {_GRID_FORMS}")
+        (lo, hi), relative = _numbers(parts[:2], where)
+        n_text = parts[2].strip()
+        try:
+            n = int(n_text)
+        except ValueError:
+            raise SweepError(f"{where}: N = {n_text!r} must be a whole number >= 1") from None
+        if n <= 0:
+            raise SweepError(f"{where}: N = {n} gives no runs; N must be >= 1")
+        if not lo < hi:
+            raise SweepError(f"{where}: empty range; LO ({lo:g}) must be below HI ({hi:g})")
+        # 12 significant digits: 0.02, not linspace's 0.020000000000000004
+        values = tuple(float(f"{v:.12g}") for v in np.linspace(lo, hi, n))
+        return GridAxis(key, values, relative, f"{key}={body}")
+    items = [s for s in body.split(",")]
+    if any(not s.strip() for s in items):
+        raise SweepError(f"{where}: an empty value in the list; expected {_GRID_FORMS}")
+    raw = [_scalar(s) for s in items]
+    is_number = [isinstance(v, str) and _NUMBER.match(v) is not None for v in raw]
+    if any(is_number) and not all(is_number):
+        raise SweepError(f"{where}: the list mixes numbers and texts; give one kind")
+    if all(is_number):
+        numbers, relative = _numbers(raw, where)
+        values: tuple[Any, ...] = tuple(numbers)
+    else:
+        if any(isinstance(v, str) and v.endswith("%") for v in raw):
+            raise SweepError(f"{where}: a list in % must hold numbers only")
+        values, relative = tuple(raw), False
+    if len(set(values)) != len(values):
+        raise SweepError(f"{where}: a value is listed twice")
+    return GridAxis(key, values, relative, f"{key}={body}")
+
+
+def parse_random(text: str, option: str = "--random") -> RandomAxis:
+    """One random spec ``KEY=LO:HI``, ``KEY=uniform:LO:HI`` or ``KEY=normal:MEAN:SD``."""
+    key, body = _split(text, option, _RANDOM_FORMS)
+    where = f"{option} {text.strip()}"
+    parts = body.split(":")
+    kind = Distribution.UNIFORM
+    if parts[0].strip() in {d.value for d in Distribution}:
+        kind = Distribution(parts.pop(0).strip())
+    if len(parts) != 2:
+        raise SweepError(f"{where}: malformed; expected {_RANDOM_FORMS}")
+    (a, b), relative = _numbers(parts, where)
+    if kind is Distribution.UNIFORM and not a < b:
+        raise SweepError(f"{where}: empty range; LO ({a:g}) must be below HI ({b:g})")
+    if kind is Distribution.NORMAL and not b > 0.0:
+        raise SweepError(f"{where}: SD = {b:g} must be positive")
+    return RandomAxis(key, kind, a, b, relative, f"{key}={body}")
+
+
+# ------------------------------------------------------------------------------------ targets
+@dataclass(frozen=True)
+class Target:
+    """Where a KEY's value lives in the parsed scenario file, and its nominal value there.
+
+    ``path`` leads from the top of the file to the entry holding the number(s) (``...["value"]``
+    for a quantity; ``machine.*`` keys live in ``[machine_overrides]``); ``index`` selects an
+    element; ``nominal`` is the value at the target in the file's ``unit`` (a number, a list for
+    a whole vector, or a text/bool for a switch).
+    """
+
+    key: str
+    base_key: str
+    path: tuple[str, ...]
+    index: tuple[int, ...]
+    nominal: Any
+    unit: str | None
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _walk(root: Mapping, parts: Sequence[str], key: str, top: str) -> tuple[tuple[str, ...], Any]:
+    """(path to the leaf, unit) of ``parts`` in a parsed TOML file; one-line error if unknown."""
+    node: Any = root
+    path: list[str] = []
+    unit = None
+    for i, part in enumerate(parts):
+        parent = ".".join([top, *parts[:i]]) if top else ".".join(parts[:i]) or "the file"
+        if not isinstance(node, Mapping) or part not in node or (i and "value" in node):
+            keys = ", ".join(node) if isinstance(node, Mapping) else "(a value)"
+            raise SweepError(f"{key}: unknown key; keys of {parent}: {keys}")
+        if isinstance(node, Mapping) and "unit" in node:
+            unit = node["unit"]  # a sinusoid's offset / amplitude take the table's unit
+        node = node[part]
+        path.append(part)
+    if isinstance(node, Mapping):
+        if "value" not in node:
+            raise SweepError(f"{key}: is a table; vary one of its keys: {', '.join(node)}")
+        unit = node.get("unit")
+        path.append("value")
+    return tuple(path), unit
+
+
+def _get(root: Mapping, path: Sequence[str]) -> Any:
+    node: Any = root
+    for part in path:
+        node = node[part]
+    return node
+
+
+def _machine_data(scenario: Scenario) -> dict:
+    """The machine file a scenario names, with its ``[machine_overrides]`` applied (file units)."""
+    # One resolution rule for the machine file: the scenario reader's own (relative paths from the
+    # scenario's folder, else the built-ins).
+    from excavsim._tomlread import Reader, load_toml
+    from excavsim.scenario import _apply_overrides, _machine_file
+
+    data = tomllib.loads(scenario.source)
+    r = Reader(f"scenario {scenario.name!r}", ScenarioError, source_required=False)
+    path = _machine_file(r, str(data.get("machine", "")), _folder(scenario))
+    _, machine = load_toml(path, ScenarioError, "machine")
+    overrides = data.get("machine_overrides", {})
+    _apply_overrides(r, machine, overrides, "machine_overrides", str(path))
+    return machine
+
+
+def _folder(scenario: Scenario) -> Path | None:
+    """Where the scenario's relative machine path is looked up (its file's folder)."""
+    file = scenario._file
+    return None if file is None else file.folder
+
+
+def resolve(scenario: Scenario, key: str) -> Target:
+    """The :class:`Target` of a KEY (``base.key[i]...``) in ``scenario``'s file."""
+    m = _KEY.match(key)
+    if m is None:
+        raise SweepError(f"{key}: malformed KEY")
+    base = m.group("base")
+    index = tuple(int(i) for i in re.findall(r"\[(\d+)\]", m.group("index")))
+    parts = base.split(".")
+    if parts[0] == "machine" and len(parts) > 1:
+        machine = _machine_data(scenario)
+        leaf, unit = _walk(machine, parts[1:], key, "machine")
+        nominal = _get(machine, leaf)
+        path = ("machine_overrides", *leaf)
+    else:
+        data = tomllib.loads(scenario.source)
+        path, unit = _walk(data, parts, key, "")
+        nominal = _get(data, path)
+    value = nominal
+    for depth, i in enumerate(index):
+        shown = base + "".join(f"[{j}]" for j in index[:depth])
+        if not isinstance(value, list):
+            raise SweepError(f"{key}: {shown} is a single value, not a vector; drop the [{i}]")
+        if i >= len(value):
+            raise SweepError(f"{key}: index {i} out of range; {shown} has {len(value)} values")
+        value = value[i]
+    return Target(key, base, path, index, copy.deepcopy(value), unit)
+
+
+def _check_axis(axis: Axis, target: Target) -> None:
+    spec = axis.spec
+    nominal = target.nominal
+    numeric = isinstance(axis, RandomAxis) or all(_is_number(v) for v in axis.values)
+    if isinstance(nominal, list):
+        if not axis.relative:
+            raise SweepError(
+                f"{spec}: {target.key} is a vector of {len(nominal)} values; vary one element "
+                f"{target.key}[i] or scale all of them by a relative range, e.g. -20%:+20%"
+            )
+        if not all(_is_number(v) for v in nominal):
+            raise SweepError(f"{spec}: {target.key} is not a vector of numbers; address an element")
+    elif _is_number(nominal) and not numeric:
+        raise SweepError(f"{spec}: {target.key} is a number ({nominal!r}); give numbers")
+    elif numeric and not _is_number(nominal):
+        raise SweepError(
+            f"{spec}: {target.key} is {nominal!r}, not a number; list its values instead "
+            "(KEY=V1,V2,...)"
+        )
+    if axis.relative and isinstance(nominal, int | float) and nominal == 0:
+        raise SweepError(f"{spec}: {target.key} is 0 in the file; a % change of 0 stays 0")
+
+
+def apply(data: dict, target: Target, value: Any, relative: bool) -> None:
+    """Write one sampled ``value`` at ``target`` into a parsed scenario file, in place."""
+    if relative:
+        factor = 1.0 + float(value) / 100.0
+        nominal = target.nominal
+        value = (
+            [float(v) * factor for v in nominal] if isinstance(nominal, list) else nominal * factor
+        )
+    elif isinstance(value, np.generic):
+        value = value.item()
+    node: Any = data
+    for part in target.path[:-1]:
+        node = node[part]
+    leaf = target.path[-1]
+    if not target.index:
+        node[leaf] = value
+        return
+    node = node[leaf]
+    for i in target.index[:-1]:
+        node = node[i]
+    node[target.index[-1]] = value
+
+
+# ------------------------------------------------------------------------------------ the plan
+@dataclass(frozen=True)
+class Variants:
+    """How to build the scenario of any run: plain data, picklable, sent to the workers.
+
+    ``template`` is the scenario's parsed file with a slot for every target (``machine.*`` KEYs in
+    ``[machine_overrides]``); ``folder`` is where its relative machine path is looked up.
+    """
+
+    name: str
+    template: dict
+    folder: str | None
+    axes: tuple[Axis, ...]
+    targets: tuple[Target, ...]
+
+    def build(self, values: Sequence[Any], run_id: int) -> Scenario:
+        """The scenario of run ``run_id``: ``template`` with its ``values`` (one per axis, as
+        written) applied, read like a file; raises :class:`ScenarioError`."""
+        data = copy.deepcopy(self.template)
+        for target, axis, value in zip(self.targets, self.axes, values, strict=True):
+            apply(data, target, value, axis.relative)
+        return Scenario.from_dict(data, origin=f"{self.name} run {run_id}", folder=self.folder)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """Every run of a sweep: ``values[i]`` is run ``i``'s tuple of values, one per axis, as
+    written (see the module docstring); ``variants`` builds its scenario."""
+
+    variants: Variants
+    values: tuple[tuple[Any, ...], ...]
+    samples: int | None
+    seed: int | None
+
+    @property
+    def name(self) -> str:
+        return self.variants.name
+
+    @property
+    def axes(self) -> tuple[Axis, ...]:
+        return self.variants.axes
+
+    @property
+    def targets(self) -> tuple[Target, ...]:
+        return self.variants.targets
+
+    @property
+    def kind(self) -> str:
+        """``"grid"`` or ``"random"``."""
+        return "random" if isinstance(self.axes[0], RandomAxis) else "grid"
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        return tuple(a.key for a in self.axes)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+    def variant(self, run_id: int) -> Scenario:
+        """Run ``run_id``'s scenario, validated like a file; raises :class:`ScenarioError`."""
+        return self.variants.build(self.values[run_id], run_id)
+
+
+def make_plan(
+    scenario: Scenario,
+    vary: Sequence[Axis] = (),
+    random: Sequence[Axis] = (),
+    samples: int | None = None,
+    seed: int | None = None,
+) -> Plan:
+    """Resolve the axes against ``scenario`` and list every run; :class:`SweepError` if unusable."""
+    vary, random = tuple(vary), tuple(random)
+    if vary and random:
+        raise SweepError("give grid axes (--vary) or random axes (--random), not both")
+    if not vary and not random:
+        raise SweepError("nothing to vary; give --vary KEY=LO:HI:N or --random KEY=LO:HI")
+    axes = vary or random
+    keys = [a.key for a in axes]
+    if len(set(keys)) != len(keys):
+        twice = next(k for k in keys if keys.count(k) > 1)
+        raise SweepError(f"{twice}: varied twice; give each KEY once")
+    if random:
+        if samples is None:
+            raise SweepError("--random needs --samples N (the number of runs)")
+        if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples <= 0:
+            raise SweepError(f"--samples {samples}: must be a whole number >= 1")
+        if seed is None:
+            seed = 0
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise SweepError(f"--seed {seed}: must be a whole number >= 0")
+        samples, seed = int(samples), int(seed)
+    elif samples is not None:
+        raise SweepError("--samples is only for --random sweeps; a grid has one run per point")
+    targets = []
+    probe = scenario
+    for axis in axes:
+        target = resolve(scenario, axis.key)
+        _check_axis(axis, target)
+        targets.append(target)
+        if target.path[0] == "machine_overrides":
+            # with_value writes the override slot (and its unit) the variants then fill in.
+            whole = _get(_machine_data(scenario), target.path[1:])
+            probe = probe.with_value(target.base_key, whole)
+    template = tomllib.loads(probe.source)
+    if random:
+        columns = [a.draw(seed, samples) for a in axes]
+        values = tuple(tuple(float(c[i]) for c in columns) for i in range(samples))
+    else:
+        values = tuple(itertools.product(*(a.values for a in axes)))
+    folder = _folder(scenario)
+    variants = Variants(
+        name=scenario.name,
+        template=template,
+        folder=None if folder is None else str(folder),
+        axes=axes,
+        targets=tuple(targets),
+    )
+    return Plan(variants, values, samples, seed if random else None)
+
+
+def parse_axes(specs: Sequence[str] | Mapping[str, Any] | None, kind: str) -> tuple[Axis, ...]:
+    """Axes from spec texts (``["KEY=LO:HI:N", ...]``) or a mapping ``{KEY: "LO:HI:N"}``.
+
+    A grid mapping may also give the values themselves, ``{KEY: [v1, v2, ...]}``.
+    """
+    if specs is None:
+        return ()
+    if isinstance(specs, str):
+        specs = [specs]
+    parse = parse_grid if kind == "grid" else parse_random
+    option = "--vary" if kind == "grid" else "--random"
+    axes = []
+    if isinstance(specs, Mapping):
+        for key, spec in specs.items():
+            if kind == "grid" and not isinstance(spec, str):
+                values = np.asarray(spec).tolist() if isinstance(spec, np.ndarray) else list(spec)
+                if not values:
+                    raise SweepError(f"{option} {key}: no values; give at least one")
+                spec = ",".join(_text(v) for v in values)
+            axes.append(parse(f"{key}={spec}", option))
+        return tuple(axes)
+    return tuple(parse(s, option) for s in specs)
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if _is_number(value) or isinstance(value, np.number):
+        return repr(float(value)) if math.isfinite(float(value)) else str(value)
+    return str(value)

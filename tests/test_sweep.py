@@ -1,0 +1,355 @@
+"""Batch studies: the KEY syntax, seeded sampling, one row per run, resume, Dask, the CLI."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from excavsim import cli
+from excavsim.model.plant import Backend
+from excavsim.reproduce import run_metrics, windows_for
+from excavsim.scenario import load_scenario
+from excavsim.simulate import simulate
+from excavsim.sweep import SweepError, figure_path, sweep
+from excavsim.sweep_store import manifest_of, parts_dir
+from excavsim.variation import make_plan, parse_axes, parse_grid, parse_random
+
+GAIN = "controller.servo.proportional_gain[1]"
+MASS = "machine.boom.mass"
+
+
+def _short(name: str):
+    # end_time before duration: every intermediate scenario must be valid. 3 s: the force is
+    # scored on [2, 3] s.
+    return load_scenario(name).with_value("path.end_time", 2.0).with_value("timing.duration", 3.0)
+
+
+@pytest.fixture(scope="module")
+def levelling():
+    return _short("paper-levelling")
+
+
+@pytest.fixture(scope="module")
+def hydraulic():
+    return _short("hydraulic-levelling")
+
+
+# --------------------------------------------------------------------------------- KEY syntax
+@pytest.mark.parametrize(
+    ("spec", "values", "relative"),
+    [
+        ("k=1:2:3", (1.0, 1.5, 2.0), False),
+        ("k=-20%:+20%:3", (-20.0, 0.0, 20.0), True),
+        ("k=5:6:1", (5.0,), False),
+        ("k=0.1, 0.3", (0.1, 0.3), False),
+        ("k=npi,pi", ("npi", "pi"), False),
+        ("k=true,false", (True, False), False),
+    ],
+)
+def test_grid_specs(spec, values, relative):
+    axis = parse_grid(spec)
+    assert axis.key == "k" and axis.relative is relative
+    if isinstance(values[0], str | bool):
+        assert axis.values == values
+    else:
+        np.testing.assert_allclose(axis.values, values)
+
+
+@pytest.mark.parametrize(
+    ("spec", "needle"),
+    [
+        ("k", "malformed"),
+        ("k=", "malformed"),
+        ("k=1:2", "malformed"),
+        ("k=1:2:0", "N = 0 gives no runs"),
+        ("k=1:2:-3", "N = -3 gives no runs"),
+        ("k=1:2:x", "whole number"),
+        ("k=2:1:3", "empty range"),
+        ("k=1:1:3", "empty range"),
+        ("k=1%:2:3", "in % or none"),
+        ("k=a:2:3", "not a number"),
+        ("k=1,,2", "empty value"),
+        ("k=1,abc", "mixes numbers and texts"),
+        ("k=1,1", "listed twice"),
+        ("a b=1:2:3", "malformed"),
+    ],
+)
+def test_bad_grid_specs(spec, needle):
+    with pytest.raises(SweepError, match=needle):
+        parse_grid(spec)
+
+
+@pytest.mark.parametrize(
+    ("spec", "needle"),
+    [
+        ("k=2:1", "empty range"),
+        ("k=normal:1:0", "SD = 0 must be positive"),
+        ("k=normal:1", "malformed"),
+        ("k=1:2:3", "malformed"),
+        ("k=gauss:1:2", "malformed"),
+    ],
+)
+def test_bad_random_specs(spec, needle):
+    with pytest.raises(SweepError, match=needle):
+        parse_random(spec)
+
+
+@pytest.mark.parametrize(
+    ("spec", "needle"),
+    [
+        ("controller.servo.no_such_gain=1:2:2", "unknown key; keys of controller.servo"),
+        ("machine.boom.no_such=1:2:2", "unknown key; keys of machine.boom"),
+        ("controller.servo=1:2:2", "is a table"),
+        ("controller.servo.proportional_gain=1:2:2", "vector of 3 values"),
+        ("controller.servo.proportional_gain[3]=1:2:2", "index 3 out of range"),
+        ("controller.impedance.adaptation_gain[0]=1:2:2", "not a vector"),
+        ("controller.servo.kind=1:2:2", "not a number"),
+    ],
+)
+def test_keys_are_checked_against_the_scenario(levelling, spec, needle):
+    with pytest.raises(SweepError, match=needle):
+        make_plan(levelling, vary=parse_axes([spec], "grid"))
+
+
+def test_grid_is_a_product_first_key_slowest(levelling):
+    plan = make_plan(
+        levelling, vary=parse_axes([f"{GAIN}=100:200:2", "controller.servo.kind=npi,pi"], "grid")
+    )
+    assert plan.values == ((100.0, "npi"), (100.0, "pi"), (200.0, "npi"), (200.0, "pi"))
+    assert plan.variant(3).controller.servo.proportional_gain[1] == 200.0
+    assert plan.variant(3).controller.servo.kind.value == "pi"
+
+
+def test_random_samples_are_seeded_per_key(levelling):
+    specs = [f"{MASS}=-20%:+20%", "environment.stiffness_x.offset=normal:1000:50"]
+    a = make_plan(levelling, random=parse_axes(specs, "random"), samples=8, seed=7)
+    b = make_plan(levelling, random=parse_axes(specs, "random"), samples=8, seed=7)
+    c = make_plan(levelling, random=parse_axes(specs, "random"), samples=8, seed=8)
+    fewer = make_plan(levelling, random=parse_axes(specs, "random"), samples=5, seed=7)
+    alone = make_plan(levelling, random=parse_axes(specs[1:], "random"), samples=8, seed=7)
+    assert a.values == b.values and a.values != c.values
+    assert fewer.values == a.values[:5]  # the first n of N samples
+    assert [v[1] for v in a.values] == [v[0] for v in alone.values]  # independent of other keys
+    mass = np.array([v[0] for v in a.values])
+    assert np.all((mass >= -20.0) & (mass < 20.0)) and np.ptp(mass) > 5.0
+    nominal = levelling.machine.link_mass[0]
+    assert a.variant(2).machine.link_mass[0] == pytest.approx(nominal * (1 + mass[2] / 100))
+
+
+def test_relative_range_scales_a_whole_vector(levelling):
+    plan = make_plan(
+        levelling, vary=parse_axes(["controller.servo.proportional_gain=-10%:10%:2"], "grid")
+    )
+    nominal = levelling.controller.servo.proportional_gain
+    np.testing.assert_allclose(plan.variant(0).controller.servo.proportional_gain, 0.9 * nominal)
+    np.testing.assert_allclose(plan.variant(1).controller.servo.proportional_gain, 1.1 * nominal)
+
+
+def test_samples_and_axes_rules(levelling):
+    grid, rand = parse_axes([f"{GAIN}=1:2:2"], "grid"), parse_axes([f"{GAIN}=1:2"], "random")
+    with pytest.raises(SweepError, match="not both"):
+        make_plan(levelling, vary=grid, random=rand, samples=2)
+    with pytest.raises(SweepError, match="needs --samples"):
+        make_plan(levelling, random=rand)
+    with pytest.raises(SweepError, match="must be a whole number >= 1"):
+        make_plan(levelling, random=rand, samples=0)
+    with pytest.raises(SweepError, match="only for --random"):
+        make_plan(levelling, vary=grid, samples=3)
+    with pytest.raises(SweepError, match="nothing to vary"):
+        make_plan(levelling)
+
+
+# --------------------------------------------------------------------------------- the runs
+def test_grid_rows_hold_values_and_the_metrics_of_simulate(levelling):
+    table = sweep(levelling, vary={GAIN: [120.0, 200.0]}, workers=1)
+    rows = table.to_pylist()
+    assert [r["run_id"] for r in rows] == [0, 1]
+    assert [r[GAIN] for r in rows] == [120.0, 200.0]
+    assert all(r["status"] == "complete" and r["reason"] is None for r in rows)
+    assert rows[0]["contour_error_rms_mm"] != rows[1]["contour_error_rms_mm"]
+    # The same run one by one through simulate and run_metrics gives the same numbers.
+    one = levelling.with_value("controller.servo.proportional_gain", [100.0, 200.0, 200.0])
+    m = run_metrics(simulate(one, backend=Backend.COMPILED), windows_for(one))
+    assert rows[1]["contour_error_rms_mm"] == m["contour_error_rms_mm"]
+    assert rows[1]["tracking_error_rms_mm.norm"] == m["tracking_error_rms_mm"]["norm"]
+    assert (
+        rows[1]["force.model.scoring.mean_error_N[1]"]
+        == m["force"]["model"]["scoring"]["mean_error_N"][1]
+    )
+    assert manifest_of(table)["keys"] == [GAIN]
+    assert table.schema.field(GAIN).metadata == {b"unit": b"V/m"}
+
+
+def test_a_run_that_leaves_the_valid_range_is_a_row_with_its_reason(hydraulic):
+    table = sweep(hydraulic, vary=["controller.impedance.adaptation_gain=0.005,0.5"], workers=1)
+    stable, unstable = table.to_pylist()
+    assert stable["status"] == "complete" and math.isfinite(stable["contour_error_rms_mm"])
+    assert unstable["status"] == "stopped"
+    assert unstable["stop_cause"] == "commanded tip pose out of reach"
+    assert 0.5 < unstable["stop_time_s"] < 3.0
+    assert unstable["reason"].startswith("simulation stopped at t = ")
+
+
+def test_an_invalid_variant_is_a_row_with_its_reason(levelling):
+    table = sweep(levelling, vary=["environment.stiffness_y.offset=500,1000"], workers=1)
+    bad, good = table.to_pylist()
+    assert bad["status"] == "invalid" and "environment.stiffness_y" in bad["reason"]
+    assert "|amplitude| <= offset" in bad["reason"] and bad["contour_error_rms_mm"] is None
+    assert good["status"] == "complete"
+
+
+class Interrupt(Exception):
+    pass
+
+
+def test_resume_after_an_interruption_runs_each_run_once(levelling, tmp_path):
+    out = tmp_path / "results.parquet"
+    args = dict(random=[f"{MASS}=-20%:+20%"], samples=6, seed=3, workers=1, chunk_size=2, out=out)
+
+    def stop_after_two_chunks(done, total):
+        assert total == 6
+        if done >= 4:
+            raise Interrupt
+
+    with pytest.raises(Interrupt):
+        sweep(levelling, progress=stop_after_two_chunks, **args)
+    assert not out.exists() and not figure_path(out).exists()
+    parts = sorted(parts_dir(out).glob("part-*.parquet"))
+    assert len(parts) == 2
+    before = sorted(
+        (r for p in parts for r in pq.read_table(p).to_pylist()), key=lambda r: r["run_id"]
+    )
+    assert [r["run_id"] for r in before] == [0, 1, 2, 3]
+    with pytest.raises(SweepError, match="exists; give --resume"):
+        sweep(levelling, **args)
+    with pytest.raises(SweepError, match="different sweep"):
+        sweep(levelling, resume=True, **{**args, "seed": 4})
+    seen = []
+    table = sweep(levelling, resume=True, progress=lambda d, t: seen.append(d), **args)
+    assert seen == [4, 6]  # only the two missing runs were simulated
+    assert table.column("run_id").to_pylist() == list(range(6))
+    rows = table.to_pylist()
+    for old, new in zip(before, rows[:4], strict=True):
+        assert {k: new[k] for k in old} == old
+    assert pq.read_table(out).equals(table) and not parts_dir(out).exists()
+    assert figure_path(out).stat().st_size > 10_000
+    again = sweep(levelling, resume=True, progress=lambda d, t: seen.append(d), **args)
+    assert again.equals(table) and seen[-1] == 6  # already complete: nothing to run
+
+
+def test_worker_processes_and_a_local_dask_cluster_equal_one_worker(levelling):
+    distributed = pytest.importorskip("distributed")
+    args = dict(
+        random=[f"{MASS}=-20%:+20%", f"{GAIN}=normal:0%:5%"], samples=8, seed=11, chunk_size=2
+    )
+    serial = sweep(levelling, workers=1, **args)
+    assert serial.num_rows == 8 and set(serial.column("status").to_pylist()) == {"complete"}
+    assert sweep(levelling, workers=2, **args).equals(serial)
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        assert sweep(levelling, client=client, **args).equals(serial)
+
+
+# --------------------------------------------------------------------------------- the CLI
+def invoke(capsys, *args):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(list(args))
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def scenario_file(levelling, tmp_path_factory):
+    path = tmp_path_factory.mktemp("scenario") / "short.toml"
+    path.write_text(levelling.source, encoding="utf-8")
+    return path
+
+
+def test_cli_sweep_writes_the_table_and_its_figure(capsys, tmp_path, scenario_file):
+    out = tmp_path / "gain" / "results.parquet"
+    args = [
+        "sweep",
+        str(scenario_file),
+        "--vary",
+        f"{GAIN}=120:200:3",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+    ]
+    code, stdout, err = invoke(capsys, *args)
+    assert code == 0, err
+    assert sorted(p.name for p in out.parent.iterdir()) == ["results.parquet", "results.png"]
+    table = pq.read_table(out)
+    assert table.column(GAIN).to_pylist() == [120.0, 160.0, 200.0]
+    assert "RMS contour error" in stdout and "3 in the table" in stdout
+    code, stdout, err = invoke(capsys, *args, "--resume")
+    assert code == 0 and "0 simulated now" in stdout
+
+
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        (["--vary", "controller.servo.no_such=1:2:3"], "controller.servo.no_such: unknown key"),
+        (["--vary", f"{GAIN}=1:2:0"], "N = 0 gives no runs"),
+        (["--vary", f"{GAIN}=2:1:3"], "empty range"),
+        (["--vary", f"{GAIN}=1-2"], "is a number (160); give numbers"),
+        (["--vary", "oops"], "malformed"),
+        (["--random", f"{GAIN}=1:2", "--samples", "0"], "--samples 0"),
+        (["--random", f"{GAIN}=1:2", "--samples", "-2"], "--samples -2"),
+        (["--random", f"{GAIN}=1:2"], "needs --samples"),
+        (["--vary", f"{GAIN}=1:2:2", "--random", f"{GAIN}=1:2", "--samples", "2"], "not both"),
+        (["--samples", "3"], "nothing to vary"),
+        (["--vary", f"{GAIN}=1:2:2", "--workers", "0"], "--workers 0"),
+    ],
+)
+def test_cli_sweep_bad_input_is_one_line_and_exit_2(
+    capsys, tmp_path, scenario_file, options, needle
+):
+    out = tmp_path / "results.parquet"
+    code, stdout, err = invoke(capsys, "sweep", str(scenario_file), *options, "--out", str(out))
+    assert code == 2 and stdout == ""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("excavsim: error: ") and "Traceback" not in err
+    assert needle in lines[0]
+    assert list(tmp_path.iterdir()) == []  # nothing written
+
+
+def test_the_worked_example_of_the_docs():
+    """docs/parts/sweeps.md: the adaptation gain's stability limit in Mode A (24 full runs)."""
+    table = sweep(
+        "hydraulic-levelling",
+        vary=[
+            "controller.impedance.adaptation_gain=0.002:0.2:12",
+            "controller.contour.enabled=true,false",
+        ],
+    )
+    rows = table.to_pylist()
+    eta = "controller.impedance.adaptation_gain"
+    assert len(rows) == 24 and rows[2][eta] == 0.02  # linspace, to 12 digits
+    stable = [r for r in rows if r[eta] <= 0.056]
+    assert {r["status"] for r in stable} == {"complete"}
+    for contour in (True, False):
+        errors = [
+            r["contour_error_rms_mm"] for r in stable if r["controller.contour.enabled"] is contour
+        ]
+        assert errors == sorted(errors)  # grows with eta
+        assert 2.5 < errors[0] < 4.0 and 40.0 < errors[-1] < 55.0
+    on, off = stable[0::2], stable[1::2]
+    for a, b in zip(on, off, strict=True):  # contour compensation barely matters here
+        assert a["contour_error_rms_mm"] == pytest.approx(b["contour_error_rms_mm"], rel=0.1)
+    unstable = [r for r in rows if r[eta] >= 0.092]
+    assert {r["status"] for r in unstable} == {"stopped"}
+    assert {r["stop_cause"] for r in unstable} == {"commanded tip pose out of reach"}
+    assert all(3.5 < r["stop_time_s"] < 5.0 for r in rows if r[eta] == 0.2)
