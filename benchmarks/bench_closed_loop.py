@@ -29,7 +29,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from excavsim import _loop
-from excavsim import simulate as sim
+from excavsim import closed_loop as sim
 from excavsim.control import cascade
 from excavsim.model import kinematics, plant
 from excavsim.scenario import load_scenario

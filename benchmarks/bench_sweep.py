@@ -1,4 +1,4 @@
-"""Sweep speed: 1000 runs of ``paper-levelling`` through ``excavsim.sweep`` against a plain loop.
+"""Sweep speed: 1000 runs of ``paper-levelling`` through ``excavsim.sweep()`` against a plain loop.
 
 The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1), each the full
 10-s task (delta = 4 ms, h = 0.5 ms: 20 000 plant steps a run), written in chunks to a temporary
@@ -7,7 +7,7 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
 * the sweep on every core (the default), start to finish (worker start-up, chunks, merge, figure);
 * the sweep with one worker, in this process, on the first ``--baseline`` runs (default 100);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
-  ``excavsim.simulate.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
+  ``excavsim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
 * for reference, the kernel alone (``_loop.run`` of one setup, median) and the validation of one
   variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s.
@@ -28,11 +28,11 @@ import time
 from pathlib import Path
 
 from excavsim import _loop
+from excavsim.closed_loop import build, simulate
 from excavsim.model.plant import Backend
 from excavsim.reproduce import run_metrics, windows_for
 from excavsim.scenario import Scenario, load_scenario
-from excavsim.simulate import build, simulate
-from excavsim.sweep import default_workers, sweep
+from excavsim.batch import default_workers, sweep
 from excavsim.variation import make_plan, parse_axes
 
 SCENARIO = "paper-levelling"

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from excavsim import metrics
+from excavsim.closed_loop import simulate
 from excavsim.model.plant import Backend
 from excavsim.reproduce import RunKind, RunSpec, build_scenario
 from excavsim.scenario import load_scenario
-from excavsim.simulate import simulate
 
 
 def _run(scenario):

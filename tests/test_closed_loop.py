@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from excavsim.closed_loop import simulate
 from excavsim.model.plant import Backend
 from excavsim.scenario import load_scenario
-from excavsim.simulate import simulate
 
 
 def _short(name: str, duration: float, **changes):
@@ -26,7 +26,10 @@ CASES = {
     "hydraulic": ("hydraulic-levelling", {}),
     "hydraulic-tde-feedforward": (
         "hydraulic-levelling",
-        {"controller__tde_feedforward__enabled": True, "controller__servo__feedforward_gain": [0.0, 0.0, 0.0]},
+        {
+            "controller__tde_feedforward__enabled": True,
+            "controller__servo__feedforward_gain": [0.0, 0.0, 0.0],
+        },
     ),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
@@ -58,8 +61,19 @@ def test_every_signal_has_a_unit_and_the_full_length():
     for name in result.names():
         assert name in result.units, name
         assert result[name].shape == (n,), name
-    for name in ("tip_x", "ref_y", "contour_error", "force_y", "model_force_y", "desired_force_x",
-                 "adaptive_w_y", "stroke_ref_boom", "p_head_arm", "u_bucket", "command_x"):
+    for name in (
+        "tip_x",
+        "ref_y",
+        "contour_error",
+        "force_y",
+        "model_force_y",
+        "desired_force_x",
+        "adaptive_w_y",
+        "stroke_ref_boom",
+        "p_head_arm",
+        "u_bucket",
+        "command_x",
+    ):
         assert name in result.signals
 
 
@@ -98,6 +112,8 @@ def test_result_metrics_on_the_scenario_windows():
 
 def test_tde_stability_is_checked_before_the_run():
     """D~ = 1.0 diag D(theta0) gives rho ~ 4 (spec section 4.6): the run warns before it starts."""
-    scenario = _short("paper-levelling", 1.0, controller__reference_model__inertia_estimate_scale=1.0)
+    scenario = _short(
+        "paper-levelling", 1.0, controller__reference_model__inertia_estimate_scale=1.0
+    )
     with pytest.warns(UserWarning, match="rho|spectral|stab"):
         simulate(scenario, Backend.COMPILED)

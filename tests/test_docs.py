@@ -9,7 +9,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _table() -> str:
-    spec = importlib.util.spec_from_file_location("parameter_table", ROOT / "scripts" / "parameter_table.py")
+    spec = importlib.util.spec_from_file_location(
+        "parameter_table", ROOT / "scripts" / "parameter_table.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.table("paper")
@@ -19,11 +21,21 @@ def test_model_doc_holds_the_current_parameter_table():
     text = (ROOT / "docs" / "model.md").read_text()
     start = text.index("<!-- parameter-table:start -->") + len("<!-- parameter-table:start -->")
     end = text.index("<!-- parameter-table:end -->")
-    assert text[start:end].strip() == _table().strip(), "rerun scripts/parameter_table.py into docs/model.md"
+    assert text[start:end].strip() == _table().strip(), (
+        "rerun scripts/parameter_table.py into docs/model.md"
+    )
 
 
 def test_every_documented_module_exists():
     text = (ROOT / "docs" / "model.md").read_text()
-    for module in ("kinematics", "dynamics", "linkage", "hydraulics", "environment", "plant", "_core"):
+    for module in (
+        "kinematics",
+        "dynamics",
+        "linkage",
+        "hydraulics",
+        "environment",
+        "plant",
+        "_core",
+    ):
         assert (ROOT / "src" / "excavsim" / "model" / f"{module}.py").exists()
         assert module in text

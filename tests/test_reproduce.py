@@ -283,7 +283,7 @@ def test_write_all_is_all_or_nothing(tmp_path):
 
 
 def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
-    import excavsim.simulate
+    import excavsim.closed_loop
 
     calls = []
 
@@ -293,7 +293,7 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
             raise RuntimeError("solver exploded")
         return synthetic_runs()[0]["levelling-compensated"]
 
-    monkeypatch.setattr(excavsim.simulate, "simulate", failing)
+    monkeypatch.setattr(excavsim.closed_loop, "simulate", failing)
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="solver exploded"):
         rep.reproduce(out, quick=True)
@@ -302,12 +302,12 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
 
 def test_reproduce_pipeline_on_synthetic_runs(tmp_path, monkeypatch):
     """The whole pipeline with the simulator replaced by the synthetic records (fast)."""
-    import excavsim.simulate
+    import excavsim.closed_loop
 
     results, _ = synthetic_runs()
     order = iter(rep.plan())
     monkeypatch.setattr(
-        excavsim.simulate, "simulate", lambda sc, backend=None: results[next(order).key]
+        excavsim.closed_loop, "simulate", lambda sc, backend=None: results[next(order).key]
     )
     seen = []
     report = rep.reproduce(tmp_path, progress=lambda d, f: seen.append((d, f)))

@@ -2,7 +2,7 @@
 driving the compiled plant core, with no Python per step.
 
 Same algorithm, same order of operations as the readable reference (``cascade.step`` in
-``simulate.run_reference``); ``tests/test_closed_loop.py`` holds the two equal. Controller
+``closed_loop.run_reference``); ``tests/test_closed_loop.py`` holds the two equal. Controller
 parameters travel as one flat float64 array ``C`` and the controller memory as one flat array ``S``
 (offsets below), for the same reason as the plant core's ``P``: no reference counting, no
 allocation in the loop.
@@ -77,7 +77,7 @@ S_PRIMED = 42
 S_TAU_MEAS = 43  # 3 measured cylinder torque of the previous tick
 N_STATE = 46
 
-N_OUT = 24  # len(simulate.OUTPUT_COLUMNS), checked in run()
+N_OUT = 24  # len(closed_loop.OUTPUT_COLUMNS), checked in run()
 
 
 def pack_controller(params: cascade.CascadeParams, n_sub: int) -> np.ndarray:
@@ -641,7 +641,7 @@ def run_closed_loop(
     states,
     outputs,
 ):
-    """The whole closed loop; returns (status, index, ticks done). See simulate.run_reference."""
+    """The whole closed loop; returns (status, index, ticks done). See closed_loop.run_reference."""
     n = t.shape[0]
     x = x0.copy()
     states[0, :] = x
@@ -694,7 +694,7 @@ def run_closed_loop(
 
 
 def run(setup):
-    """Run a :class:`excavsim.simulate.Setup` with the compiled loop; same returns as run_reference."""
+    """Run a :class:`excavsim.closed_loop.Setup` with the compiled loop; same returns as run_reference."""
     from excavsim.model import plant
 
     params = setup.params
@@ -703,7 +703,7 @@ def run(setup):
     C = pack_controller(params, setup.n_sub)
     S = initial_memory(state)
     n = len(setup.t)
-    from excavsim.simulate import OUTPUT_COLUMNS
+    from excavsim.closed_loop import OUTPUT_COLUMNS
 
     assert len(OUTPUT_COLUMNS) == N_OUT
     states = np.zeros((n + 1, plant.STATE_SIZE))

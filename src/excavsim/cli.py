@@ -233,9 +233,9 @@ def run(
     ] = OutputFormat.CSV,
 ) -> None:
     """Run one scenario; write its signals and metrics.json; print the key metrics."""
+    from excavsim.closed_loop import simulate
     from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
     from excavsim.scenario import load_scenario
-    from excavsim.simulate import simulate
 
     try:
         with _bad_input():
@@ -357,7 +357,7 @@ def sweep(
     """Run a grid or random samples of a scenario in parallel; one table row per run."""
     import time
 
-    from excavsim import sweep as sw
+    from excavsim import batch as sw
     from excavsim.scenario import load_scenario
 
     state: dict = {}

@@ -1085,7 +1085,7 @@ def reproduce(
 
     Raises whatever a run raises (e.g. ``ScenarioError``); nothing is written then.
     """
-    from excavsim.simulate import simulate
+    from excavsim.closed_loop import simulate
 
     start = time.perf_counter()
     out_dir = Path(out_dir)

@@ -45,7 +45,7 @@ class Architecture(enum.Enum):
 
 @dataclass(frozen=True, eq=False)
 class CascadeParams:
-    """Everything the controller knows (SI). Built from a scenario by ``simulate``.
+    """Everything the controller knows (SI). Built from a scenario by ``closed_loop.build``.
 
     ``cartesian`` False means stroke-reference mode (the stroke step tests): the servos track the
     stroke references of the tick directly and the Cartesian layers are off.

@@ -2,7 +2,7 @@
 
 ::
 
-    from excavsim.sweep import sweep
+    from excavsim.batch import sweep
 
     table = sweep("paper-levelling", vary=["controller.servo.proportional_gain[1]=100:220:7"])
     table = sweep(
@@ -12,7 +12,7 @@
     )
 
 The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.variation`. Each run is
-validated like a file, simulated with the compiled closed loop (:func:`excavsim.simulate.simulate`,
+validated like a file, simulated with the compiled closed loop (:func:`excavsim.closed_loop.simulate`,
 no Python per step) and scored by :func:`excavsim.reproduce.run_metrics`. A row holds the run id,
 its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
 not a valid scenario), the reason, the varied values, the seed and every metric, flattened to
@@ -76,9 +76,9 @@ def _flatten(value: Any, prefix: str, out: dict) -> None:
 
 def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[Any]) -> dict:
     """One run of a sweep: build the variant, simulate it (compiled), score it; its row."""
+    from excavsim.closed_loop import simulate
     from excavsim.model.plant import Backend
     from excavsim.reproduce import run_metrics, windows_for
-    from excavsim.simulate import simulate
 
     row: dict[str, Any] = {"run_id": run_id, "status": "complete", "reason": None}
     row.update(stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)

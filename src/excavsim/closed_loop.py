@@ -239,7 +239,7 @@ def contact_force(P, E, x, t, env_position, env_velocity) -> np.ndarray:
     return out
 
 
-def simulate(scenario, backend: Backend = Backend.REFERENCE) -> Result:
+def simulate(scenario, backend: Backend = Backend.COMPILED) -> Result:
     """Run a scenario's closed loop; every signal recorded at every control tick, with units.
 
     A run that leaves the valid range (NaN, a cylinder end stop, a pressure above relief) stops
