@@ -28,11 +28,11 @@ import time
 from pathlib import Path
 
 from excavsim import _loop
+from excavsim.batch import default_workers, sweep
 from excavsim.closed_loop import build, simulate
 from excavsim.model.plant import Backend
 from excavsim.reproduce import run_metrics, windows_for
 from excavsim.scenario import Scenario, load_scenario
-from excavsim.batch import default_workers, sweep
 from excavsim.variation import make_plan, parse_axes
 
 SCENARIO = "paper-levelling"

@@ -9,11 +9,11 @@ import pyarrow.parquet as pq
 import pytest
 
 from excavsim import cli
+from excavsim.batch import SweepError, figure_path, sweep
 from excavsim.closed_loop import simulate
 from excavsim.model.plant import Backend
 from excavsim.reproduce import run_metrics, windows_for
 from excavsim.scenario import load_scenario
-from excavsim.batch import SweepError, figure_path, sweep
 from excavsim.sweep_store import manifest_of, parts_dir
 from excavsim.variation import make_plan, parse_axes, parse_grid, parse_random
 

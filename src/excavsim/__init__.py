@@ -9,13 +9,13 @@ The public API, re-exported here; everything else is reachable through its modul
 (True, 'm')
 """
 
+from excavsim.batch import sweep
 from excavsim.closed_loop import simulate
 from excavsim.machine import Machine, MachineError
 from excavsim.model.plant import Backend
 from excavsim.open_loop import simulate_open_loop
 from excavsim.result import Result, Stop, StopCause
 from excavsim.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
-from excavsim.batch import sweep
 
 __all__ = [
     "Backend",
