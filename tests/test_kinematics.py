@@ -201,3 +201,24 @@ def test_forward_3d_lateral_line_uses_cosines():
     assert abs(tip[0]) < 1e-12
     assert tip[1] == pytest.approx(x, abs=1e-12)
     assert abs(tip[1] - y) > 0.1
+
+
+def test_vectorised_inverse_equals_the_scalar_one():
+    from excavsim.machine import Machine
+    from excavsim.model import kinematics as km
+
+    m = Machine.load("paper")
+    rng = np.random.default_rng(9)
+    points = np.column_stack([rng.uniform(2.0, 8.0, 400), rng.uniform(-3.0, 4.0, 400)])
+    gamma = -np.pi / 2
+    batch = km.inverse_batch(m, points, gamma)
+    reached = 0
+    for p, q in zip(points, batch, strict=True):
+        try:
+            expected = km.inverse(m, p[0], p[1], gamma)
+        except km.UnreachableError:
+            assert np.all(np.isnan(q))
+            continue
+        reached += 1
+        assert np.allclose(q, expected, rtol=0, atol=1e-12)
+    assert 50 < reached < 400

@@ -338,3 +338,25 @@ def test_task_strokes_and_moment_arms_match_spec_section9():
     np.testing.assert_allclose(strokes.max(axis=0), [0.71, 0.89, 0.59], atol=5e-3)
     np.testing.assert_allclose([arms[:, 0].min(), arms[:, 0].max()], [0.58, 0.66], atol=5e-3)
     np.testing.assert_allclose([arms[:, 1].max(), arms[:, 1].min()], [-0.49, -0.62], atol=5e-3)
+
+
+def test_vectorised_lengths_equal_the_scalar_functions():
+    from excavsim.machine import Machine
+    from excavsim.model import linkage as lk
+
+    m = Machine.load("paper")
+    rng = np.random.default_rng(5)
+    q = rng.uniform(m.joint_min, m.joint_max, size=(300, 3))
+    batch = lk.cylinder_lengths(m, q)
+    for k in range(len(q)):
+        assert np.allclose(batch[k], lk.cylinder_length(m, q[k]), rtol=0, atol=1e-12)
+    # a rocker too short to reach the link: the scalar function raises, the vector one gives NaN
+    import dataclasses
+
+    short = object.__new__(Machine)
+    short.__dict__.update(m.__dict__)
+    object.__setattr__(short, "fourbar_rocker_length", 0.05)
+    with pytest.raises(ValueError):
+        lk.cylinder_length(short, q[0])
+    assert np.all(np.isnan(lk.cylinder_lengths(short, q[:5])[:, 2]))
+    assert dataclasses.is_dataclass(short)

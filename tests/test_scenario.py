@@ -955,6 +955,8 @@ def test_path_stroke_outside_the_cylinder(data, monkeypatch):
         return np.array([0.6, 0.24, 0.9])
 
     monkeypatch.setattr(scenario_module.linkage, "stroke", stroke)
+    # the vectorised pre-check would pass the real geometry; send every point to the worded check
+    monkeypatch.setattr(scenario_module, "_all_reachable", lambda *args: False)
     assert error_of(data).endswith("needs bucket stroke 900.0 mm, outside [0, 875] mm")
 
 

@@ -381,35 +381,34 @@ class Machine:
         stroke gives one angle, which :func:`~excavsim.model.linkage.joint_angle` relies on). Raises
         :class:`MachineError` naming the joint, the angle and the stroke found there.
         """
-        from excavsim.model.linkage import _bucket, _triangle  # the linkage needs a Machine
-
-        def length(i: int, angle: float) -> float:
-            return _triangle(self, i, angle)[0] if i < 2 else _bucket(self, angle)[0]
+        from excavsim.model.linkage import cylinder_lengths  # the linkage needs a Machine
 
         where = origin or f"machine {self.name!r}"
+        mid = 0.5 * (self.joint_min + self.joint_max)
         for i, joint in enumerate(JOINTS):
             declared = (
                 f"[{math.degrees(self.joint_min[i]):g}, {math.degrees(self.joint_max[i]):g}] deg"
             )
             angles = np.linspace(self.joint_min[i], self.joint_max[i], samples)
-            strokes = np.empty(samples)
-            for k, angle in enumerate(angles):
-                try:
-                    s = length(i, float(angle)) - self.cylinder_length_min[i]
-                except ValueError:
-                    raise MachineError(
-                        f"{where}: {joint}.linkage: the linkage cannot close at "
-                        f"{math.degrees(angle):.2f} deg; it must close over the whole declared "
-                        f"joint range {declared}"
-                    ) from None
-                strokes[k] = s
-                if not (math.isfinite(s) and -1e-9 <= s <= self.stroke_max[i] + 1e-9):
-                    raise MachineError(
-                        f"{where}: {joint}: the cylinder geometry gives stroke {s * 1e3:.1f} mm "
-                        f"at {math.degrees(angle):.2f} deg, outside [0, "
-                        f"{self.stroke_max[i] * 1e3:.0f}] mm within the declared joint range "
-                        f"{declared}"
-                    )
+            q = np.tile(mid, (samples, 1))
+            q[:, i] = angles
+            strokes = cylinder_lengths(self, q)[:, i] - self.cylinder_length_min[i]
+            if not np.all(np.isfinite(strokes)):
+                angle = angles[int(np.flatnonzero(~np.isfinite(strokes))[0])]
+                raise MachineError(
+                    f"{where}: {joint}.linkage: the linkage cannot close at "
+                    f"{math.degrees(angle):.2f} deg; it must close over the whole declared "
+                    f"joint range {declared}"
+                )
+            outside = (strokes < -1e-9) | (strokes > self.stroke_max[i] + 1e-9)
+            if np.any(outside):
+                k = int(np.flatnonzero(outside)[0])
+                raise MachineError(
+                    f"{where}: {joint}: the cylinder geometry gives stroke {strokes[k] * 1e3:.1f} mm "
+                    f"at {math.degrees(angles[k]):.2f} deg, outside [0, "
+                    f"{self.stroke_max[i] * 1e3:.0f}] mm within the declared joint range "
+                    f"{declared}"
+                )
             steps = np.diff(strokes)
             if not (np.all(steps > 0.0) or np.all(steps < 0.0)):
                 turn = int(np.flatnonzero(np.sign(steps) != np.sign(steps[0]))[0])

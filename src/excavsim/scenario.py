@@ -919,8 +919,12 @@ def _check_reach(
             )
         )
     gamma = path.orientation
+    samples = _samples(path.points)
+    points = np.array([p for p, _ in samples])
+    if all(_all_reachable(machine, points + shift, gamma) for shift, _ in shifts):
+        return  # the vectorised check passed; the loop below only words the first failure
     for shift, what in shifts:
-        for point, label in _samples(path.points):
+        for point, label in samples:
             x, y = point + shift
             problem = _reach_problem(machine, float(x), float(y), gamma)
             if problem:
@@ -929,6 +933,17 @@ def _check_reach(
                     f"the {what} at ({x:.3f}, {y:.3f}) m ({label}, bucket angle "
                     f"{math.degrees(gamma):g} deg) {problem}",
                 )
+
+
+def _all_reachable(machine: Machine, points: np.ndarray, gamma: float) -> bool:
+    """True when every point (N, 2) has a solution within the joint ranges and strokes."""
+    q = kinematics.inverse_batch(machine, points, gamma)
+    if not np.all(np.isfinite(q)):
+        return False
+    if np.any(q < machine.joint_min) or np.any(q > machine.joint_max):
+        return False
+    strokes = linkage.cylinder_lengths(machine, q) - machine.cylinder_length_min
+    return bool(np.all(strokes >= 0.0) and np.all(strokes <= machine.stroke_max))
 
 
 def _reach_problem(machine: Machine, x: float, y: float, gamma: float) -> str:

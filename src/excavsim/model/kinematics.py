@@ -150,6 +150,27 @@ def inverse(machine: Machine, x: float, y: float, gamma: float) -> np.ndarray:
     return np.array([theta1, theta2, theta3])
 
 
+def inverse_batch(machine: Machine, points, gamma: float) -> np.ndarray:
+    """Vectorised :func:`inverse` for (N, 2) tip positions at one orientation -> (N, 3) [rad].
+
+    Rows that cannot be reached are NaN (no exception): for validation over dense samplings of a
+    path. ``tests/test_kinematics.py`` holds it equal to :func:`inverse`.
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    l1, l2, l3 = (float(v) for v in machine.link_length)
+    x_w = p[:, 0] - l3 * math.cos(gamma)
+    y_w = p[:, 1] - l3 * math.sin(gamma)
+    c2 = (x_w * x_w + y_w * y_w - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    reachable = np.abs(c2) <= 1.0 + _REACH_ROUNDING
+    theta2 = -np.arccos(np.clip(c2, -1.0, 1.0))
+    theta1 = np.arctan2(y_w, x_w) - np.arctan2(l2 * np.sin(theta2), l1 + l2 * np.cos(theta2))
+    theta1 = (theta1 + math.pi) % (2.0 * math.pi) - math.pi
+    theta3 = (gamma - theta1 - theta2 + math.pi) % (2.0 * math.pi) - math.pi
+    q = np.column_stack([theta1, theta2, theta3])
+    q[~reachable] = np.nan
+    return q
+
+
 def jacobian(machine: Machine, q) -> np.ndarray:
     """Jacobian of the tip pose ``(x, y, gamma)`` with respect to the joint angles.
 

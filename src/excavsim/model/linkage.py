@@ -150,3 +150,35 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
                 f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
             )
     return q
+
+
+def cylinder_lengths(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`cylinder_length`: ``q`` (N, 3) joint angles [rad] -> (N, 3) lengths [m].
+
+    The same formulas over arrays (for validation over dense grids of poses); NaN where the bucket
+    four-bar cannot close. ``tests/test_linkage.py`` holds it equal to the scalar functions.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.empty(q.shape)
+    for i in range(2):
+        a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
+        psi = machine.triangle_direction[i] * q[:, i] + machine.triangle_pin_angle[i]
+        out[:, i] = np.sqrt(a * a + b * b - 2.0 * a * b * np.cos(psi))
+    l2 = machine.link_length[1]
+    ang = q[:, 2] + machine.fourbar_crank_angle
+    ku = l2 + machine.fourbar_crank_length * np.cos(ang)
+    kv = machine.fourbar_crank_length * np.sin(ang)
+    mu = l2 + machine.fourbar_rocker_pivot[0]
+    mv = machine.fourbar_rocker_pivot[1]
+    du, dv = ku - mu, kv - mv
+    d = np.hypot(du, dv)
+    r_mn, r_kn = machine.fourbar_rocker_length, machine.fourbar_link_length
+    along = (r_mn**2 - r_kn**2 + d**2) / (2.0 * d)
+    with np.errstate(invalid="ignore"):
+        h = np.sqrt(r_mn**2 - along**2)  # NaN where the circles do not meet
+    eu, ev = du / d, dv / d
+    side = np.where(eu >= 0.0, 1.0, -1.0)  # N on the side of larger v
+    nu = mu + along * eu - side * h * ev
+    nv = mv + along * ev + side * h * eu
+    out[:, 2] = np.hypot(nu - machine.fourbar_base[0], nv - machine.fourbar_base[1])
+    return out
