@@ -8,6 +8,7 @@ It remembers every ``source`` it reads, keyed by the dotted key.
 
 from __future__ import annotations
 
+import functools
 import math
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -22,12 +23,33 @@ from excavsim.units import UNITS, to_si
 POSITIVE, NON_NEGATIVE, ANY = "+", "0+", ""
 
 
+@functools.lru_cache(maxsize=64)
+def _parsed(text: str) -> dict[str, Any]:
+    return tomllib.loads(text)
+
+
+def _copy_tree(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _copy_tree(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy_tree(v) for v in value]
+    return value  # str, numbers, bools, dates: immutable
+
+
+def parse_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads`` with a cache: sweeps re-read the same files thousands of times.
+
+    Returns a fresh copy each time (callers edit the parsed tree); raises ``TOMLDecodeError``.
+    """
+    return _copy_tree(_parsed(text))
+
+
 def load_toml(path: Path, error: type[ValueError], what: str) -> tuple[str, dict[str, Any]]:
     """Text and parsed content of a TOML file; a one-line ``error`` if it is not valid TOML."""
     try:
         raw = path.read_bytes()
         text = raw.decode("utf-8")
-        return text, tomllib.loads(text)
+        return text, parse_toml(text)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise error(f"{what} file {path}: not valid TOML (UTF-8 text): {first_line}") from None

@@ -142,7 +142,7 @@ def _check_tde(machine, path, orientation, tde_params) -> None:
     """Warn (tde.check_tde_stability) when rho(I - D^-1 D~) >= 1 somewhere along the path."""
     samples = np.linspace(path.t0, path.t1, 41)
     points = np.asarray(path.position(samples), dtype=float).reshape(-1, 2)
-    joint_path = np.array([kinematics.inverse(machine, x, y, orientation) for x, y in points])
+    joint_path = kinematics.inverse_batch(machine, points, orientation)  # reachable: validated
     tde.check_tde_stability(machine, joint_path, tde_params.inertia_estimate)
 
 

@@ -35,7 +35,6 @@ import enum
 import itertools
 import math
 import re
-import tomllib
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from excavsim._tomlread import parse_toml
 from excavsim.scenario import Scenario, ScenarioError
 
 
@@ -255,7 +255,7 @@ def _machine_data(scenario: Scenario) -> dict:
     from excavsim._tomlread import Reader, load_toml
     from excavsim.scenario import _apply_overrides, _machine_file
 
-    data = tomllib.loads(scenario.source)
+    data = parse_toml(scenario.source)
     r = Reader(f"scenario {scenario.name!r}", ScenarioError, source_required=False)
     path = _machine_file(r, str(data.get("machine", "")), _folder(scenario))
     _, machine = load_toml(path, ScenarioError, "machine")
@@ -284,7 +284,7 @@ def resolve(scenario: Scenario, key: str) -> Target:
         nominal = _get(machine, leaf)
         path = ("machine_overrides", *leaf)
     else:
-        data = tomllib.loads(scenario.source)
+        data = parse_toml(scenario.source)
         path, unit = _walk(data, parts, key, "")
         nominal = _get(data, path)
     value = nominal
@@ -447,7 +447,7 @@ def make_plan(
             # with_value writes the override slot (and its unit) the variants then fill in.
             whole = _get(_machine_data(scenario), target.path[1:])
             probe = probe.with_value(target.base_key, whole)
-    template = tomllib.loads(probe.source)
+    template = parse_toml(probe.source)
     if random:
         columns = [a.draw(seed, samples) for a in axes]
         values = tuple(tuple(float(c[i]) for c in columns) for i in range(samples))
