@@ -71,7 +71,15 @@ FB_ROCKER_LENGTH = 79
 END_LOW = 80  # joint angle at the end stop below the declared range
 END_HIGH = 83  # joint angle at the end stop above the declared range
 END_LOW_IS_ZERO = 86  # 1.0 where the lower end stop is stroke 0
-N_PARAMS = 89
+# Derived once per machine (spec section 2 shorthand), so the derivative does not recompute them
+RB_D = 89  # 3: d1, d2, d3 of the inertia matrix
+RB_K = 92  # 3: k_a, k_b, k_c
+RB_G = 95  # 3: gravity coefficients g(m1 c1 + (m2 + m3) l1), g(m2 c2 + m3 l2), g m3 c3
+TRI_A2B2 = 98  # 2: a^2 + b^2 of each triangle
+TRI_2AB = 100  # 2: 2 a b
+FB_DIFF2 = 102  # l_MN^2 - l_KN^2
+FB_LMN2 = 103  # l_MN^2
+N_PARAMS = 104
 
 # Offsets into the flat contact array E (spring-damper of Eq. 24; k(t) = k0 + k1 sin(w t) per axis).
 C_ACTIVE = 0
@@ -136,6 +144,24 @@ def core_params(
     P[FB_SIN_PHIK] = math.sin(f.fourbar_crank_angle)
     P[FB_LINK] = f.fourbar_link_length
     P[FB_ROCKER_LENGTH] = f.fourbar_rocker_length
+    l1, l2, _ = f.link_length
+    m1, m2, m3 = f.link_mass
+    c1, c2, c3 = f.com_distance
+    i1, i2, i3 = f.link_inertia
+    P[RB_D] = i1 + i2 + i3 + m1 * c1**2 + m2 * (l1**2 + c2**2) + m3 * (l1**2 + l2**2 + c3**2)
+    P[RB_D + 1] = i2 + i3 + m2 * c2**2 + m3 * (l2**2 + c3**2)
+    P[RB_D + 2] = i3 + m3 * c3**2
+    P[RB_K] = l1 * (m2 * c2 + m3 * l2)
+    P[RB_K + 1] = m3 * l1 * c3
+    P[RB_K + 2] = m3 * l2 * c3
+    P[RB_G] = f.gravity * (m1 * c1 + (m2 + m3) * l1)
+    P[RB_G + 1] = f.gravity * (m2 * c2 + m3 * l2)
+    P[RB_G + 2] = f.gravity * m3 * c3
+    a, b = np.asarray(f.triangle_pin_a), np.asarray(f.triangle_pin_b)
+    P[TRI_A2B2 : TRI_A2B2 + 2] = a * a + b * b
+    P[TRI_2AB : TRI_2AB + 2] = 2.0 * a * b
+    P[FB_DIFF2] = f.fourbar_rocker_length**2 - f.fourbar_link_length**2
+    P[FB_LMN2] = f.fourbar_rocker_length**2
     assert np.all(np.isfinite(P)), "core parameter layout has a gap"
     return P
 
@@ -210,10 +236,8 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
     # unit vector M -> K (one division instead of six)
     eu = du / d
     ev = dv / d
-    lmn = P[FB_ROCKER_LENGTH]
-    lkn = P[FB_LINK]
-    along = 0.5 * ((lmn * lmn - lkn * lkn) / d + d)
-    h = math.sqrt(lmn * lmn - along * along)
+    along = 0.5 * (P[FB_DIFF2] / d + d)
+    h = math.sqrt(P[FB_LMN2] - along * along)
     bu = mu + along * eu
     bv = mv + along * ev
     # N: the circle intersection on the side of larger v
@@ -243,8 +267,6 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
     joint torques [N m]; the contact (if active in ``E``) acts at the tip. Returns (3 floats).
     """
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    m1, m2, m3 = P[LINK_MASS], P[LINK_MASS + 1], P[LINK_MASS + 2]
-    c1, c2, c3 = P[COM], P[COM + 1], P[COM + 2]
     # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
     cq2 = co2 * co1 + s2 * s1
     sq2 = s2 * co1 - co2 * s1
@@ -252,14 +274,9 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
     sq3 = s3 * co2 - co3 * s2
     cq23 = co3 * co1 + s3 * s1
     sq23 = s3 * co1 - co3 * s1
-    # inertia matrix D (Eq. 3, spec section 2)
-    ka = l1 * (m2 * c2 + m3 * l2)
-    kb = m3 * l1 * c3
-    kc = m3 * l2 * c3
-    i1, i2, i3 = P[INERTIA], P[INERTIA + 1], P[INERTIA + 2]
-    d3 = i3 + m3 * c3 * c3
-    d2 = i2 + i3 + m2 * c2 * c2 + m3 * (l2 * l2 + c3 * c3)
-    d1 = i1 + i2 + i3 + m1 * c1 * c1 + m2 * (l1 * l1 + c2 * c2) + m3 * (l1 * l1 + l2 * l2 + c3 * c3)
+    # inertia matrix D (Eq. 3, spec section 2); d_i and k_a, k_b, k_c precomputed in P
+    d1, d2, d3 = P[RB_D], P[RB_D + 1], P[RB_D + 2]
+    ka, kb, kc = P[RB_K], P[RB_K + 1], P[RB_K + 2]
     D11 = d1 + 2.0 * ka * cq2 + 2.0 * kb * cq23 + 2.0 * kc * cq3
     D12 = d2 + ka * cq2 + kb * cq23 + 2.0 * kc * cq3
     D13 = d3 + kb * cq23 + kc * cq3
@@ -274,10 +291,9 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
     h2 = sa * w1 * w1 - 2.0 * sc * w1 * w3 - 2.0 * sc * w2 * w3 - sc * w3 * w3
     h3 = sb * w1 * w1 + 2.0 * sc * w1 * w2 + sc * w2 * w2
     # gravity vector G
-    g = P[GRAVITY]
-    G3 = g * m3 * c3 * co3
-    G2 = g * (m2 * c2 + m3 * l2) * co2 + G3
-    G1 = g * (m1 * c1 + (m2 + m3) * l1) * co1 + G2
+    G3 = P[RB_G + 2] * co3
+    G2 = P[RB_G + 1] * co2 + G3
+    G1 = P[RB_G] * co1 + G2
     # environment (Eq. 24): tau_e = J_xy^T F_e enters with a minus sign
     if E[C_ACTIVE] != 0.0:
         j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
@@ -323,14 +339,13 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
 @_jit_inline
 def _triangle(P, i, cos_theta, sin_theta):
     """Length L [m] and moment arm r [m/rad] of triangle cylinder i (0 boom, 1 arm)."""
-    a = P[TRI_A + i]
-    b = P[TRI_B + i]
     sig = P[TRI_SIGMA + i]
+    two_ab = P[TRI_2AB + i]
     # psi = sigma theta + phi, expanded so no further trigonometry is needed
     cos_psi = cos_theta * P[TRI_COS_PHI + i] - sig * sin_theta * P[TRI_SIN_PHI + i]
     sin_psi = sig * sin_theta * P[TRI_COS_PHI + i] + cos_theta * P[TRI_SIN_PHI + i]
-    length = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
-    return length, sig * a * b * sin_psi / length
+    length = math.sqrt(P[TRI_A2B2 + i] - two_ab * cos_psi)
+    return length, 0.5 * sig * two_ab * sin_psi / length
 
 
 @_jit_inline
@@ -516,16 +531,8 @@ def cylinder_geometry(P, q, out_length, out_arm):
     s1, co1 = math.sin(q[0]), math.cos(q[0])
     s2, co2 = math.sin(ph2), math.cos(ph2)
     s3, co3 = math.sin(ph3), math.cos(ph3)
-    trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
-    for i in range(2):
-        a = P[TRI_A + i]
-        b = P[TRI_B + i]
-        sig = P[TRI_SIGMA + i]
-        ct, st = trig[i]
-        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
-        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
-        out_length[i] = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
-        out_arm[i] = sig * a * b * sin_psi / out_length[i]
+    out_length[0], out_arm[0] = _triangle(P, 0, co1, s1)
+    out_length[1], out_arm[1] = _triangle(P, 1, co2 * co1 + s2 * s1, s2 * co1 - co2 * s1)
     out_length[2], out_arm[2] = bucket_length_and_arm(P, co3 * co2 + s3 * s2, s3 * co2 - co3 * s2)
 
 
