@@ -76,6 +76,8 @@ S_EPREV = 39  # 3
 S_PRIMED = 42
 S_TAU_MEAS = 43  # 3 measured cylinder torque of the previous tick
 N_STATE = 46
+assert S_MT_Q2 == S_MT_Q1 + 3 and S_MT_TAU == S_MT_Q1 + 6 and S_MT_TAUE == S_MT_Q1 + 9  # _tde blocks
+assert S_FF_Q2 == S_FF_Q1 + 3 and S_FF_TAU == S_FF_Q1 + 6 and S_FF_TAUE == S_FF_Q1 + 9
 
 N_OUT = 24  # len(closed_loop.OUTPUT_COLUMNS), checked in run()
 
@@ -341,24 +343,32 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
 
 
 @_jit
-def _tde(C, S, dt_off, q1_off, q2_off, tau_off, taue_off, q, u_acc, tau_e, tau_prev, out, acc):
-    """Eqs. (4), (22) [C]: tau = D~ U + H^ + tau_e, H^ = tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1}."""
+def _tde(C, S, dt_off, mem, q, u_acc, J, force, tau_prev_off, out, work):
+    """Eqs. (4), (22) [C]: tau = D~ U + H^ + tau_e, H^ = tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1}.
+
+    ``mem`` is the memory block in S (theta_{k-1}, theta_{k-2}, tau_{k-1}, tau_e,{k-1}, 3 each);
+    tau_e = J_xy^T ``force``; ``tau_prev_off`` says where in S the torque of the previous tick is
+    (the estimator's own command, or the measured torque on the machine). ``work`` (>= 2, 3).
+    """
     delta = C[PERIOD]
+    acc = work[0]
+    tau_e = work[1]
     for i in range(3):
-        acc[i] = (q[i] - 2.0 * S[q1_off + i] + S[q2_off + i]) / (delta * delta)
+        tau_e[i] = J[0, i] * force[0] + J[1, i] * force[1]
+        acc[i] = (q[i] - 2.0 * S[mem + i] + S[mem + 3 + i]) / (delta * delta)
     for i in range(3):
         dacc = 0.0
         du = 0.0
         for j in range(3):
             dacc += C[dt_off + 3 * i + j] * acc[j]
             du += C[dt_off + 3 * i + j] * u_acc[j]
-        disturbance = tau_prev[i] - S[taue_off + i] - dacc
+        disturbance = S[tau_prev_off + i] - S[mem + 9 + i] - dacc
         out[i] = du + disturbance + tau_e[i]
     for i in range(3):
-        S[q2_off + i] = S[q1_off + i]
-        S[q1_off + i] = q[i]
-        S[tau_off + i] = out[i]
-        S[taue_off + i] = tau_e[i]
+        S[mem + 3 + i] = S[mem + i]
+        S[mem + i] = q[i]
+        S[mem + 6 + i] = out[i]
+        S[mem + 9 + i] = tau_e[i]
 
 
 @_jit
@@ -512,28 +522,8 @@ def controller_step(
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
         solve3(J, rhs, u_acc)  # Eq. (23)
-        tau_e = W[17]
-        for i in range(3):
-            tau_e[i] = J[0, i] * model_force[0] + J[1, i] * model_force[1]
         torque = W[18]
-        tau_prev = W[19]
-        for i in range(3):
-            tau_prev[i] = S[S_MT_TAU + i]
-        _tde(
-            C,
-            S,
-            DT_MODEL,
-            S_MT_Q1,
-            S_MT_Q2,
-            S_MT_TAU,
-            S_MT_TAUE,
-            mq,
-            u_acc,
-            tau_e,
-            tau_prev,
-            torque,
-            W[20],
-        )
+        _tde(C, S, DT_MODEL, S_MT_Q1, mq, u_acc, J, model_force, S_MT_TAU, torque, W[19:21])
         _advance_model(P, E, C, t, mq, mqd, torque, env_pos, env_vel, MW)
         for i in range(3):
             S[S_MQ + i] = mq[i]
@@ -575,28 +565,8 @@ def controller_step(
     feedforward[:] = 0.0
     if C[FF_ON] != 0.0:
         jacobian(P, q, J)
-        tau_e = W[17]
-        for i in range(3):
-            tau_e[i] = J[0, i] * force[0] + J[1, i] * force[1]
         torque = W[18]
-        tau_prev = W[19]
-        for i in range(3):
-            tau_prev[i] = S[S_TAU_MEAS + i]
-        _tde(
-            C,
-            S,
-            DT_FF,
-            S_FF_Q1,
-            S_FF_Q2,
-            S_FF_TAU,
-            S_FF_TAUE,
-            q,
-            u_acc,
-            tau_e,
-            tau_prev,
-            torque,
-            W[20],
-        )
+        _tde(C, S, DT_FF, S_FF_Q1, q, u_acc, J, force, S_TAU_MEAS, torque, W[19:21])
         cyl_force = W[28]
         _core.cylinder_geometry(P, q, length, arm)
         for i in range(3):
