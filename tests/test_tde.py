@@ -197,3 +197,58 @@ def test_stability_check_warns_when_unstable(machine, inertia0, path_angles, sca
         result = tde.check_tde_stability(machine, path_angles, d_tilde)
     assert not result.ok
     assert result.max_spectral_radius > 1.0
+
+
+def _rigid_body_tde_errors(machine, theta0, delta):
+    """Track a smooth joint motion on the rigid-body arm (Eq. 3) under TDE control (Eq. 22);
+    return the largest |H^_k - H(t_{k-1})| and the largest |tau| per joint over 1 s."""
+    from excavsim.model import dynamics
+
+    d_tilde = tde.scaled_diagonal_estimate(dynamics.mass_matrix(machine, theta0), 0.3)
+    params = tde.TimeDelayParams(d_tilde, delta)
+    state = tde.init(theta0, dynamics.gravity(machine, theta0), np.zeros(3))
+    q, qd = theta0.copy(), np.zeros(3)
+    amplitude = np.radians([3.0, 4.0, 6.0])
+
+    def accel(q, qd, tau):
+        return dynamics.acceleration(machine, q, qd, tau, np.zeros(2))
+
+    errors, torques, true_prev = [], [], None
+    n = round(1.0 / delta)
+    for k in range(n):
+        t = k * delta
+        ref = theta0 + amplitude * np.sin(2.0 * t)
+        ref_d = 2.0 * amplitude * np.cos(2.0 * t)
+        ref_dd = -4.0 * amplitude * np.sin(2.0 * t)
+        u = ref_dd + 20.0 * (ref_d - qd) + 100.0 * (ref - q)  # PD in joint space
+        tau, state = tde.step(params, state, q, u, np.zeros(3))
+        if true_prev is not None and t > 0.1:
+            errors.append(np.abs(state.disturbance_estimate - true_prev))
+        torques.append(np.abs(tau))
+        # the lumped H = (D - D~) qdd + h + G at the start of this tick (torque held over it)
+        qdd = accel(q, qd, tau)
+        true_prev = (
+            (dynamics.mass_matrix(machine, q) - d_tilde) @ qdd
+            + dynamics.coriolis(machine, q, qd)
+            + dynamics.gravity(machine, q)
+        )
+        h = delta / 8
+        for _ in range(8):  # RK4 of the model over the tick
+            k1q, k1v = qd, accel(q, qd, tau)
+            k2q, k2v = qd + 0.5 * h * k1v, accel(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)
+            k3q, k3v = qd + 0.5 * h * k2v, accel(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)
+            k4q, k4v = qd + h * k3v, accel(q + h * k3q, qd + h * k3v, tau)
+            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    tracking = np.max(np.abs(q - (theta0 + amplitude * np.sin(2.0 * n * delta))))
+    return np.max(errors, axis=0), np.max(torques, axis=0), tracking
+
+
+def test_estimate_recovers_h_of_the_rigid_body_model(machine, theta0):
+    """TDE (Eq. 4 [C]) recovers the lumped H of the rigid-body model to first order in delta:
+    within 5 % of each joint's torque at delta = 4 ms, and about half that at 2 ms."""
+    err4, tau4, track4 = _rigid_body_tde_errors(machine, theta0, 0.004)
+    err2, _, _ = _rigid_body_tde_errors(machine, theta0, 0.002)
+    assert np.all(err4 < 0.05 * tau4), (err4, tau4)
+    assert np.all(err2 < 0.65 * err4), (err2, err4)  # first order: the error halves with delta
+    assert track4 < np.radians(1.0)  # the arm followed the motion
