@@ -117,3 +117,17 @@ def test_tde_stability_is_checked_before_the_run():
     )
     with pytest.warns(UserWarning, match="rho|spectral|stab"):
         simulate(scenario, Backend.COMPILED)
+
+
+def test_polyline_task_level_then_slope():
+    """A two-segment path (level, then a slope) runs end to end; the tip follows it."""
+    s = load_scenario("hydraulic-levelling").with_value("path.kind", "polyline")
+    s = s.with_value("path.points", [[6.0, 0.5], [5.0, 0.5], [4.2, 0.0]])
+    result = simulate(s, Backend.COMPILED)
+    assert result.ok
+    assert abs(result["tip_x"][-1] - 4.2) < 0.02
+    assert abs(result["tip_y"][-1] - 0.0) < 0.03  # F_d / K_e presses the tip ~1 cm into the ground
+    # on the level segment the reference keeps y, and the contour error uses that segment
+    level = (result.t > 1.0) & (result["ref_x"] > 5.05)
+    assert np.allclose(result["ref_y"][level], 0.5)
+    assert result.metrics()["contour_error_rms_mm"] < 15.0
