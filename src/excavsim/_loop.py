@@ -76,7 +76,9 @@ S_EPREV = 39  # 3
 S_PRIMED = 42
 S_TAU_MEAS = 43  # 3 measured cylinder torque of the previous tick
 N_STATE = 46
-assert S_MT_Q2 == S_MT_Q1 + 3 and S_MT_TAU == S_MT_Q1 + 6 and S_MT_TAUE == S_MT_Q1 + 9  # _tde blocks
+assert (
+    S_MT_Q2 == S_MT_Q1 + 3 and S_MT_TAU == S_MT_Q1 + 6 and S_MT_TAUE == S_MT_Q1 + 9
+)  # _tde blocks
 assert S_FF_Q2 == S_FF_Q1 + 3 and S_FF_TAU == S_FF_Q1 + 6 and S_FF_TAUE == S_FF_Q1 + 9
 
 N_OUT = 24  # len(closed_loop.OUTPUT_COLUMNS), checked in run()

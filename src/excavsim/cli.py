@@ -226,7 +226,7 @@ def run(
     scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a .toml file.")],
     out: Annotated[
         Path | None,
-        typer.Option("--out", "-o", help="Output directory [default: out/<scenario name>]."),
+        typer.Option("--out", "-o", help="Output directory \\[default: out/<scenario name>]."),
     ] = None,
     fmt: Annotated[
         OutputFormat, typer.Option("--format", "-f", help="Format of the signals file.")
