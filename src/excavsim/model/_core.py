@@ -187,13 +187,9 @@ def free_space() -> np.ndarray:
     return np.zeros(N_CONTACT)
 
 
-# fastmath only as "contract" (fused multiply-add, ~3 %): any flag that lets LLVM assume no NaN or
-# reorder freely ("nnan", "reassoc", ...) was measured to break the NaN stop of check_state.
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 # inlined into its callers at numba level (a call with 17 scalar arguments measured slower)
-_jit_inline = nb.njit(
-    cache=True, nogil=True, error_model="numpy", inline="always", fastmath={"contract"}
-)
+_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 
 @_jit
