@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
+from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
 from excavsim.control.cascade import Architecture
 from excavsim.machine import JOINTS, Machine, MachineError, builtin_machines
 from excavsim.model import kinematics, linkage
@@ -384,6 +384,23 @@ class Scenario:
         else:
             _set_existing(data, parts, value, dotted_key, where)
         return self._reread(data, f"with {dotted_key} = {value!r}")
+
+    @property
+    def folder(self) -> Path | None:
+        """The folder of the file this scenario was read from (relative machine paths start here)."""
+        return None if self._file is None else self._file.folder
+
+    def machine_file_data(self) -> dict[str, Any]:
+        """The machine file this scenario names, parsed, with its ``[machine_overrides]``
+        applied: values in the file's units (what ``with_value("machine.<...>", v)`` edits)."""
+        data = parse_toml(self.source)
+        r = Reader(f"scenario {self.name!r}", ScenarioError, source_required=False)
+        path = _machine_file(r, str(data.get("machine", "")), self.folder)
+        _, machine = load_toml(path, ScenarioError, "machine")
+        _apply_overrides(
+            r, machine, data.get("machine_overrides", {}), "machine_overrides", str(path)
+        )
+        return machine
 
     def _data(self, where: str) -> dict[str, Any]:
         if self._file is None:

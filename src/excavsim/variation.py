@@ -38,13 +38,12 @@ import re
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from excavsim._tomlread import parse_toml
-from excavsim.scenario import Scenario, ScenarioError
+from excavsim.scenario import Scenario
 
 
 class SweepError(ValueError):
@@ -248,28 +247,6 @@ def _get(root: Mapping, path: Sequence[str]) -> Any:
     return node
 
 
-def _machine_data(scenario: Scenario) -> dict:
-    """The machine file a scenario names, with its ``[machine_overrides]`` applied (file units)."""
-    # One resolution rule for the machine file: the scenario reader's own (relative paths from the
-    # scenario's folder, else the built-ins).
-    from excavsim._tomlread import Reader, load_toml
-    from excavsim.scenario import _apply_overrides, _machine_file
-
-    data = parse_toml(scenario.source)
-    r = Reader(f"scenario {scenario.name!r}", ScenarioError, source_required=False)
-    path = _machine_file(r, str(data.get("machine", "")), _folder(scenario))
-    _, machine = load_toml(path, ScenarioError, "machine")
-    overrides = data.get("machine_overrides", {})
-    _apply_overrides(r, machine, overrides, "machine_overrides", str(path))
-    return machine
-
-
-def _folder(scenario: Scenario) -> Path | None:
-    """Where the scenario's relative machine path is looked up (its file's folder)."""
-    file = scenario._file
-    return None if file is None else file.folder
-
-
 def resolve(scenario: Scenario, key: str) -> Target:
     """The :class:`Target` of a KEY (``base.key[i]...``) in ``scenario``'s file."""
     m = _KEY.match(key)
@@ -279,7 +256,7 @@ def resolve(scenario: Scenario, key: str) -> Target:
     index = tuple(int(i) for i in re.findall(r"\[(\d+)\]", m.group("index")))
     parts = base.split(".")
     if parts[0] == "machine" and len(parts) > 1:
-        machine = _machine_data(scenario)
+        machine = scenario.machine_file_data()
         leaf, unit = _walk(machine, parts[1:], key, "machine")
         nominal = _get(machine, leaf)
         path = ("machine_overrides", *leaf)
@@ -445,7 +422,7 @@ def make_plan(
         targets.append(target)
         if target.path[0] == "machine_overrides":
             # with_value writes the override slot (and its unit) the variants then fill in.
-            whole = _get(_machine_data(scenario), target.path[1:])
+            whole = _get(scenario.machine_file_data(), target.path[1:])
             probe = probe.with_value(target.base_key, whole)
     template = parse_toml(probe.source)
     if random:
@@ -453,7 +430,7 @@ def make_plan(
         values = tuple(tuple(float(c[i]) for c in columns) for i in range(samples))
     else:
         values = tuple(itertools.product(*(a.values for a in axes)))
-    folder = _folder(scenario)
+    folder = scenario.folder
     variants = Variants(
         name=scenario.name,
         template=template,
