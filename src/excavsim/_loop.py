@@ -25,11 +25,7 @@ from excavsim.model._core import (
     P_LIN,
     P_SUPPLY,
     P_TANK,
-    TRI_A,
-    TRI_B,
-    TRI_COS_PHI,
-    TRI_SIGMA,
-    TRI_SIN_PHI,
+    TRI_A2B2,
     VALVE_COEFF,
     VALVE_GAIN,
 )
@@ -248,19 +244,11 @@ def moment_arm_derivative(P, q, out):
     ph2 = q[0] + q[1]
     s1, co1 = math.sin(q[0]), math.cos(q[0])
     s2, co2 = math.sin(ph2), math.cos(ph2)
+    trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
     for i in range(2):
-        a = P[TRI_A + i]
-        b = P[TRI_B + i]
-        sig = P[TRI_SIGMA + i]
-        if i == 0:
-            ct, st = co1, s1
-        else:
-            ct, st = co2 * co1 + s2 * s1, s2 * co1 - co2 * s1
-        cos_psi = ct * P[TRI_COS_PHI + i] - sig * st * P[TRI_SIN_PHI + i]
-        sin_psi = sig * st * P[TRI_COS_PHI + i] + ct * P[TRI_SIN_PHI + i]
-        ln = math.sqrt(a * a + b * b - 2.0 * a * b * cos_psi)
-        r = sig * a * b * sin_psi / ln
-        out[i] = (a * b * cos_psi - r * r) / ln
+        ln, r = _core._triangle(P, i, trig[i][0], trig[i][1])
+        # dr/dtheta = (a b cos(psi) - r^2) / L, with a b cos(psi) = (a^2 + b^2 - L^2) / 2
+        out[i] = (0.5 * (P[TRI_A2B2 + i] - ln * ln) - r * r) / ln
     h = 1e-6  # same step as linkage.moment_arm_derivative
     _, r_plus = _core.bucket_length_and_arm(P, math.cos(q[2] + h), math.sin(q[2] + h))
     _, r_minus = _core.bucket_length_and_arm(P, math.cos(q[2] - h), math.sin(q[2] - h))

@@ -211,6 +211,19 @@ def _coefficient(E, offset, t):
     return E[offset] + amplitude * math.sin(E[offset + 4] * t)
 
 
+@_jit_inline
+def _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed):
+    """Eq. (24): force (fx, fy) of the tip at (tip_x, tip_y) moving at (vx, vy) on the environment."""
+    fx = _coefficient(E, C_K0, t) * (tip_x - xe[0]) + _coefficient(E, C_B0, t) * (vx - xed[0])
+    fy = _coefficient(E, C_K0 + 1, t) * (tip_y - xe[1]) + _coefficient(E, C_B0 + 1, t) * (
+        vy - xed[1]
+    )
+    if E[C_UNILATERAL] != 0.0:
+        fx = min(fx, 0.0)
+        fy = min(fy, 0.0)
+    return fx, fy
+
+
 @_jit
 def _orifice(dp, p_lin):
     # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (spec section 1).
@@ -306,15 +319,7 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
         tip_y = l1 * s1 + l2 * s2 + l3 * s3
         vx = j11 * w1 + j12 * w2 + j13 * w3
         vy = j21 * w1 + j22 * w2 + j23 * w3
-        kx = _coefficient(E, C_K0, t)
-        ky = _coefficient(E, C_K0 + 1, t)
-        bx = _coefficient(E, C_B0, t)
-        by = _coefficient(E, C_B0 + 1, t)
-        fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
-        fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
-        if E[C_UNILATERAL] != 0.0:
-            fx = min(fx, 0.0)
-            fy = min(fy, 0.0)
+        fx, fy = _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed)
         tau1 -= j11 * fx + j21 * fy
         tau2 -= j12 * fx + j22 * fy
         tau3 -= j13 * fx + j23 * fy
@@ -589,14 +594,4 @@ def contact_force(P, E, x, t, xe, xed, out):
     tip_y = l1 * s1 + l2 * s2 + l3 * s3
     vx = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
     vy = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
-    kx = _coefficient(E, C_K0, t)
-    ky = _coefficient(E, C_K0 + 1, t)
-    bx = _coefficient(E, C_B0, t)
-    by = _coefficient(E, C_B0 + 1, t)
-    fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
-    fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
-    if E[C_UNILATERAL] != 0.0:
-        fx = min(fx, 0.0)
-        fy = min(fy, 0.0)
-    out[0] = fx
-    out[1] = fy
+    out[0], out[1] = _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed)

@@ -104,6 +104,26 @@ def moment_arm_derivative(machine: Machine, q: np.ndarray) -> np.ndarray:
     return np.array([_triangle(machine, 0, q[0])[2], _triangle(machine, 1, q[1])[2], bucket])
 
 
+def triangle_angle(machine: Machine, i: int, stroke: float, clamp: bool = False) -> float:
+    """Joint angle [rad] of triangle cylinder i (0 boom, 1 arm) at ``stroke`` [m], any range.
+
+    Inverts the law of cosines on the branch psi in [0, pi]. Raises ``ValueError`` naming the
+    cylinder when no triangle closes with that length, unless ``clamp`` (then the nearest
+    closing angle: the triangle folded flat).
+    """
+    a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
+    length = stroke + machine.cylinder_length_min[i]
+    cos_psi = (a * a + b * b - length * length) / (2.0 * a * b)
+    if not -1.0 <= cos_psi <= 1.0:
+        if not clamp:
+            raise ValueError(
+                f"{JOINTS[i]} cylinder stroke {stroke * 1e3:.1f} mm: no triangle closes with this "
+                f"length"
+            )
+        cos_psi = min(1.0, max(-1.0, cos_psi))
+    return (math.acos(cos_psi) - machine.triangle_pin_angle[i]) / machine.triangle_direction[i]
+
+
 def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
     """Inverse of :func:`stroke`: joint angles [rad] for strokes ``x_p`` [m], shape (3,).
 
@@ -120,15 +140,7 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
             )
     q = np.empty(3)
     for i in range(2):
-        a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
-        length = x_p[i] + machine.cylinder_length_min[i]
-        cos_psi = (a * a + b * b - length * length) / (2.0 * a * b)
-        if not -1.0 <= cos_psi <= 1.0:
-            raise ValueError(
-                f"{JOINTS[i]} cylinder stroke {x_p[i] * 1e3:.1f} mm: no triangle closes with this "
-                f"length"
-            )
-        q[i] = (math.acos(cos_psi) - machine.triangle_pin_angle[i]) / machine.triangle_direction[i]
+        q[i] = triangle_angle(machine, i, x_p[i])
     lo, hi = machine.joint_min[2], machine.joint_max[2]
 
     def residual(theta3: float) -> float:

@@ -134,22 +134,11 @@ def end_stop_angles(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarra
         low_is_zero[i] = 1.0 if increasing else 0.0
         ends = (0.0, machine.stroke_max[i]) if increasing else (machine.stroke_max[i], 0.0)
         if i < 2:  # triangles: the law of cosines inverts in closed form
-            low[i], high[i] = (
-                _triangle_angle(machine, i, s, ref) for s, ref in zip(ends, (lo, hi), strict=True)
-            )
+            low[i], high[i] = (linkage.triangle_angle(machine, i, s, clamp=True) for s in ends)
             continue
         low[i] = _bracket_root(lambda a, i=i, s=ends[0]: stroke_of(i, a) - s, lo, -1.0)
         high[i] = _bracket_root(lambda a, i=i, s=ends[1]: stroke_of(i, a) - s, hi, +1.0)
     return low, high, low_is_zero
-
-
-def _triangle_angle(machine: Machine, i: int, stroke: float, near: float) -> float:
-    """Joint angle of triangle cylinder i at ``stroke``, on the branch of the declared range."""
-    a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
-    length = stroke + machine.cylinder_length_min[i]
-    cos_psi = min(1.0, max(-1.0, (a * a + b * b - length * length) / (2.0 * a * b)))
-    psi = math.acos(cos_psi)  # psi in [0, pi]: the triangle's own branch (linkage.joint_angle)
-    return (psi - machine.triangle_pin_angle[i]) / machine.triangle_direction[i]
 
 
 def _bracket_root(f: Callable[[float], float], start: float, direction: float) -> float:
