@@ -133,7 +133,8 @@ def initial_memory(state: cascade.CascadeState) -> np.ndarray:
     return S
 
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+# no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model._core)
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -582,7 +583,7 @@ def controller_step(
     return True
 
 
-@_jit
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def run_closed_loop(
     P,
     E,
@@ -602,9 +603,7 @@ def run_closed_loop(
     outputs,
 ):
     """The whole closed loop; returns (status, index, ticks done). See closed_loop.run_reference."""
-    n = t.shape[0]
     x = x0.copy()
-    states[0, :] = x
     work = np.zeros((6, _core.STATE_SIZE))
     force = np.zeros(2)
     W = np.zeros((32, 3))
@@ -612,6 +611,41 @@ def run_closed_loop(
     Jd = np.zeros((3, 3))
     MW = np.zeros((7, 6))
     u = np.zeros(3)
+    return _closed_loop_ticks(
+        P, E, C, S, t, ref_pos, ref_vel, ref_acc, orientation, direction, env_pos, env_vel,
+        stroke_ref, states, outputs, x, work, force, W, J, Jd, MW, u,
+    )  # fmt: skip
+
+
+@_jit
+def _closed_loop_ticks(
+    P,
+    E,
+    C,
+    S,
+    t,
+    ref_pos,
+    ref_vel,
+    ref_acc,
+    orientation,
+    direction,
+    env_pos,
+    env_vel,
+    stroke_ref,
+    states,
+    outputs,
+    x,
+    work,
+    force,
+    W,
+    J,
+    Jd,
+    MW,
+    u,
+):
+    # the tick loop of run_closed_loop, on its scratch arrays (no allocation, no reference counts)
+    n = t.shape[0]
+    _core.store_row(states, 0, x)
     h = C[PLANT_STEP]
     n_sub = int(C[N_SUB])
     for k in range(n):
@@ -640,14 +674,14 @@ def run_closed_loop(
             MW,
         )
         if not ok:
-            states[k + 1, :] = x
+            _core.store_row(states, k + 1, x)
             return _core.UNREACHABLE, -1, k + 1
         for i in range(3):  # a C-contiguous command: the plant core is compiled for that layout
             u[i] = outputs[k, i]
         status, where, _ = _core.rk4_advance(
             P, E, x, u, t[k], h, n_sub, env_pos[k], env_vel[k], work
         )
-        states[k + 1, :] = x
+        _core.store_row(states, k + 1, x)
         if status != _core.OK:
             return status, where, k + 1
     return _core.OK, -1, n

@@ -4,10 +4,13 @@ This is the fast twin of the readable numpy reference in :mod:`excavsim.model.pl
 the same equations (spec sections 1-3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds the
 two equal (1e-10 over a 2-s run with a varying command).
 
-Speed comes from three choices: parameters arrive as one flat float64 array ``P`` read through the
+Speed comes from four choices: parameters arrive as one flat float64 array ``P`` read through the
 named offsets below (a tuple of arrays costs reference counting on every access, which measured
-~2x slower), no array is allocated in the inner loop, and the only trigonometry is sin/cos of the
-three absolute link angles; every other angle function follows from those by identities.
+~2x slower); the kernels are compiled without numba's reference-counting runtime (``_nrt=False``:
+they never allocate, and with it every call of ``derivative`` made eight atomic incref/decref
+calls on its array arguments, ~27 % of the run time); no array is allocated in the inner loop;
+and the only trigonometry is sin/cos of the three absolute link angles (one ``sincos`` each);
+every other angle function follows from those by identities.
 """
 
 from __future__ import annotations
@@ -189,10 +192,13 @@ def free_space() -> np.ndarray:
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 # inlined into its callers at numba level (a call with 17 scalar arguments measured slower)
-_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
+# the inner-loop kernels: no allocation, so no reference-counting runtime (see the module docstring;
+# a kernel that tried to allocate would fail to compile with "NRT required but not enabled")
+_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
-@_jit
+@_jit_kernel
 def _tanh(z):
     # tanh through one exp (about twice as fast as libm's tanh here; equal to ~1e-16 absolute)
     if z > 20.0:
@@ -202,7 +208,7 @@ def _tanh(z):
     return 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
 
 
-@_jit
+@_jit_kernel
 def _coefficient(E, offset, t):
     # a + b sin(w t) of one contact coefficient: amplitude at offset + 2, frequency at offset + 4
     amplitude = E[offset + 2]
@@ -224,13 +230,13 @@ def _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed):
     return fx, fy
 
 
-@_jit
+@_jit_kernel
 def _orifice(dp, p_lin):
     # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (spec section 1).
     return dp / math.sqrt(abs(dp) + p_lin)
 
 
-@_jit
+@_jit_kernel
 def bucket_length_and_arm(P, cos_t3, sin_t3):
     """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, spec section 1).
 
@@ -404,7 +410,7 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     )
 
 
-@_jit
+@_jit_kernel
 def derivative(P, E, x, u, t, xe, xed, dx):
     """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
 
@@ -443,7 +449,7 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     dx[5] = a3
 
 
-@_jit
+@_jit_kernel
 def check_state(P, x):
     """Return (status, index) for a state: OK, non-finite, end stop or relief (module codes)."""
     total = 0.0
@@ -466,7 +472,7 @@ def check_state(P, x):
     return OK, -1
 
 
-@_jit
+@_jit_kernel
 def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` with the command ``u`` held.
 
@@ -506,6 +512,13 @@ def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     return OK, -1, n_sub
 
 
+@_jit_kernel
+def store_row(table, k, row):
+    """``table[k, :] = row`` without the temporary copy of numba's slice assignment (needs the NRT)."""
+    for j in range(row.shape[0]):
+        table[k, j] = row[j]
+
+
 @_jit
 def run_open_loop(P, E, x0, commands, xe, xed, t0, h, n_sub, states):
     """Open-loop run: hold ``commands[k]`` (3,) for tick k of ``n_sub`` RK4 steps of ``h``.
@@ -514,21 +527,27 @@ def run_open_loop(P, E, x0, commands, xe, xed, t0, h, n_sub, states):
     every tick boundary into ``states`` (N+1, 18). Returns (status, index, ticks completed,
     substeps in the last tick).
     """
-    work = np.zeros((6, STATE_SIZE))
-    x = x0.copy()
-    states[0, :] = x
+    return _open_loop_ticks(
+        P, E, x0.copy(), commands, xe, xed, t0, h, n_sub, states, np.zeros((6, STATE_SIZE))
+    )
+
+
+@_jit_kernel
+def _open_loop_ticks(P, E, x, commands, xe, xed, t0, h, n_sub, states, work):
+    # the tick loop of run_open_loop, on its scratch arrays (no allocation, no reference counts)
+    store_row(states, 0, x)
     n_ticks = commands.shape[0]
     for k in range(n_ticks):
         status, where, done = rk4_advance(
             P, E, x, commands[k], t0 + k * n_sub * h, h, n_sub, xe[k], xed[k], work
         )
-        states[k + 1, :] = x
+        store_row(states, k + 1, x)
         if status != OK:
             return status, where, k + 1, done
     return OK, -1, n_ticks, n_sub
 
 
-@_jit
+@_jit_kernel
 def cylinder_geometry(P, q, out_length, out_arm):
     """Cylinder lengths L (3,) [m] and moment arms r (3,) [m/rad] at joint angles ``q``."""
     ph2 = q[0] + q[1]
@@ -576,7 +595,7 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
         tip_rate[k, 1] = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
 
 
-@_jit
+@_jit_kernel
 def contact_force(P, E, x, t, xe, xed, out):
     """Contact force (2,) of the tip on the environment at state ``x`` (Eq. 24), into ``out``."""
     out[0] = 0.0
