@@ -284,3 +284,14 @@ def test_acceleration_holds_still_under_the_gravity_torque():
     f_e = np.array([-5e3, -1e4])
     tau = gravity(MACHINE, q) + jacobian(MACHINE, q)[:2].T @ f_e
     np.testing.assert_allclose(acceleration(MACHINE, q, np.zeros(3), tau, f_e), 0.0, atol=1e-12)
+
+
+def test_mass_matrix_of_many_poses_equals_one_at_a_time():
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-math.pi, math.pi, size=(64, 3))
+    many = mass_matrix(MACHINE, q)
+    assert many.shape == (64, 3, 3)
+    for k in range(len(q)):
+        np.testing.assert_allclose(many[k], mass_matrix(MACHINE, q[k]), rtol=1e-14, atol=0.0)
+    with pytest.raises(ValueError, match=r"q: expected shape \(3,\) or \(N, 3\)"):
+        mass_matrix(MACHINE, np.zeros((4, 2)))

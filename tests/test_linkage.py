@@ -360,3 +360,32 @@ def test_vectorised_lengths_equal_the_scalar_functions():
         lk.cylinder_length(short, q[0])
     assert np.all(np.isnan(lk.cylinder_lengths(short, q[:5])[:, 2]))
     assert dataclasses.is_dataclass(short)
+
+
+def test_geometry_fields_are_all_the_linkage_reads():
+    """Caches keyed on linkage.geometry_key (end stops, the stroke check) are only right if no
+    other Machine field changes a cylinder length: change each other field, the lengths stay."""
+    import dataclasses
+
+    from excavsim.model import linkage as lk
+
+    rng = np.random.default_rng(11)
+    q = rng.uniform(MACHINE.joint_min, MACHINE.joint_max, size=(50, 3))
+    reference = lk.cylinder_lengths(MACHINE, q)
+    others = [
+        f.name
+        for f in dataclasses.fields(MACHINE)
+        if f.name not in lk.GEOMETRY_FIELDS and f.name not in ("name", "sources")
+    ]
+    assert "link_mass" in others and "joint_min" in others
+    for name in others:
+        changed = object.__new__(Machine)
+        changed.__dict__.update(MACHINE.__dict__)
+        object.__setattr__(changed, name, np.asarray(getattr(MACHINE, name)) * 1.37 + 0.11)
+        np.testing.assert_array_equal(lk.cylinder_lengths(changed, q), reference, err_msg=name)
+    # and each geometry field does change the key
+    for name in lk.GEOMETRY_FIELDS:
+        changed = object.__new__(Machine)
+        changed.__dict__.update(MACHINE.__dict__)
+        object.__setattr__(changed, name, np.asarray(getattr(MACHINE, name)) * 1.01)
+        assert lk.geometry_key(changed) != lk.geometry_key(MACHINE), name

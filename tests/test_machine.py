@@ -539,3 +539,12 @@ def test_stroke_not_monotonic_in_the_range(data):
     msg = error_of(data)
     assert msg.startswith(f"{ORIGIN}: arm: the stroke is not monotonic in the declared joint range")
     assert "[-140, 30] deg: it turns near 15.12 deg" in msg
+
+
+def test_stroke_check_remembers_only_passing_geometries(paper):
+    # a passing geometry with other masses is not checked again, a failing one still fails
+    paper.replace(link_mass=paper.link_mass * 1.3).check_strokes()
+    bad = [0.90, 1.13, 0.875]
+    for _ in range(2):
+        with pytest.raises(MachineError, match="boom: the cylinder geometry gives stroke"):
+            paper.replace(link_mass=paper.link_mass * 1.3, stroke_max=bad)

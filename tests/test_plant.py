@@ -303,3 +303,19 @@ def test_small_valve_step_matches_transfer_function(machine, joint):
     ).outputs
     assert np.max(np.abs(response - linear)) <= 0.05 * np.max(np.abs(linear))
     assert response[-1] > 0.005  # it moved several millimetres
+
+
+def test_end_stop_angles_are_cached_on_the_geometry_only(machine):
+    heavier = machine.replace(link_mass=machine.link_mass * 1.2)
+    for a, b in zip(plant.end_stop_angles(heavier), plant._find_end_stops(machine), strict=True):
+        np.testing.assert_array_equal(a, b)
+    # another geometry: found afresh, not taken from the cache
+    other = machine.replace(stroke_max=machine.stroke_max + [0.05, 0.0, 0.0])
+    fresh = plant._find_end_stops(other)
+    for a, b in zip(plant.end_stop_angles(other), fresh, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(fresh[1], plant.end_stop_angles(machine)[1])
+    # the caller may edit what it gets without changing the cache
+    low, _, _ = plant.end_stop_angles(machine)
+    low[:] = 0.0
+    assert np.all(plant.end_stop_angles(machine)[0] != 0.0)

@@ -1293,3 +1293,28 @@ _values = st.recursive(
 @given(st.dictionaries(st.text(min_size=1, max_size=6), _values, max_size=4))
 def test_rendered_text_parses_back_for_any_table(data):
     assert tomllib.loads(scenario_module._render_toml(data)) == data
+
+
+def test_source_of_a_dict_is_rendered_when_asked_and_reads_back(data):
+    s = Scenario.from_dict(copy.deepcopy(data), folder=FOLDER)
+    assert s._source_text is None  # nothing rendered until asked
+    text = s.source
+    assert s.source is text  # rendered once
+    again = Scenario.from_dict(tomllib.loads(text), folder=FOLDER)
+    assert again.source == text
+    assert again.timing == s.timing and repr(again.controller) == repr(s.controller)
+    np.testing.assert_array_equal(again.path.points, s.path.points)
+
+
+def test_reach_samples_and_their_labels_line_up():
+    points = np.array([[1.0, -1.0], [1.0 + 0.26, -1.0], [1.3, -0.9]])
+    samples = scenario_module._samples(points)
+    labels = scenario_module._sample_labels(points)
+    assert len(samples) == len(labels)
+    np.testing.assert_array_equal(samples[:3], points)
+    assert labels[:3] == ["vertex 1", "vertex 2", "vertex 3"]
+    k = labels.index("segment 1-2, 50 % along")
+    np.testing.assert_allclose(samples[k], [1.13, -1.0], atol=1e-15)
+    # every sample lies on its segment, spaced at most _SAMPLE_SPACING apart
+    seg = samples[3 : 3 + sum(lab.startswith("segment 1-2") for lab in labels)]
+    assert np.all(np.diff(seg[:, 0]) <= scenario_module._SAMPLE_SPACING + 1e-15)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -28,11 +28,12 @@ def _parsed(text: str) -> dict[str, Any]:
     return tomllib.loads(text)
 
 
-def _copy_tree(value: Any) -> Any:
+def copy_tree(value: Any) -> Any:
+    """A deep copy of parsed TOML (dicts, lists, immutable leaves), ~3x faster than deepcopy."""
     if isinstance(value, dict):
-        return {k: _copy_tree(v) for k, v in value.items()}
+        return {k: copy_tree(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_copy_tree(v) for v in value]
+        return [copy_tree(v) for v in value]
     return value  # str, numbers, bools, dates: immutable
 
 
@@ -41,7 +42,7 @@ def parse_toml(text: str) -> dict[str, Any]:
 
     Returns a fresh copy each time (callers edit the parsed tree); raises ``TOMLDecodeError``.
     """
-    return _copy_tree(_parsed(text))
+    return copy_tree(_parsed(text))
 
 
 def load_toml(path: Path, error: type[ValueError], what: str) -> tuple[str, dict[str, Any]]:
@@ -109,14 +110,14 @@ class Reader:
             raise self.fail(
                 where, f"unknown entry {sorted(extra)[0]!r}; allowed: value, unit, source"
             )
-        expected = {
-            "value": "a number",
-            "unit": f"one of {', '.join(UNITS[kind])}",
-            "source": "a text: the paper's table or the assumption and its reason",
-        }
         required = ("value", "unit", "source") if self.source_required else ("value", "unit")
         for part in required:
             if part not in entry:
+                expected = {
+                    "value": "a number",
+                    "unit": f"one of {', '.join(UNITS[kind])}",
+                    "source": "a text: the paper's table or the assumption and its reason",
+                }
                 raise self.fail(where, f"missing {part}; give {part} = {expected[part]}")
         if "source" in entry:
             if not self.source_required and not isinstance(entry["source"], str):
@@ -138,11 +139,12 @@ class Reader:
         except KeyError as exc:
             raise self.fail(where, exc.args[0]) from None
 
-    def check_sign(self, where: str, si: float, rule: str, shown: str) -> None:
+    def check_sign(self, where: str, si: float, rule: str, shown: Callable[[], str]) -> None:
+        """Raise unless ``si`` obeys ``rule``; ``shown()`` words the value as written."""
         if rule == POSITIVE and not si > 0.0:
-            raise self.fail(where, f"must be positive (> 0), got {shown}")
+            raise self.fail(where, f"must be positive (> 0), got {shown()}")
         if rule == NON_NEGATIVE and si < 0.0:
-            raise self.fail(where, f"must not be negative (>= 0), got {shown}")
+            raise self.fail(where, f"must not be negative (>= 0), got {shown()}")
 
     def quantity(
         self, section: Mapping[str, Any], where: str, key: str, kind: str, rule: str = ANY
@@ -151,7 +153,7 @@ class Reader:
         entry = self.entry(section, where, key, kind)
         value = self.number(where, entry["value"])
         si = self.convert(where, kind, value, entry["unit"])
-        self.check_sign(where, si, rule, f"{entry['value']!r} {entry['unit']}")
+        self.check_sign(where, si, rule, lambda: f"{entry['value']!r} {entry['unit']}")
         return si
 
     def vector(
@@ -181,9 +183,13 @@ class Reader:
             )
         out = np.empty(len(values))
         for i, v in enumerate(values):
-            label = names[i] if i < len(names) else f"element {i + 1}"
-            item = self.number(where, v, what=f"value ({label})")
-            out[i] = self.convert(where, kind, item, unit)
-            self.check_sign(where, out[i], rule, f"{values!r} {unit} ({label})")
+
+            def label(i=i) -> str:
+                return names[i] if i < len(names) else f"element {i + 1}"
+
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                self.number(where, v, what=f"value ({label()})")  # raises, worded
+            out[i] = self.convert(where, kind, v, unit)
+            self.check_sign(where, out[i], rule, lambda: f"{values!r} {unit} ({label()})")
         out.setflags(write=False)
         return out

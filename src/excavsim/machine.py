@@ -328,6 +328,10 @@ class Machine:
         """Per-value signs and the rules that relate two values; messages use the file's keys."""
         for name, (_, rule, key) in _FIELD_RULES.items():
             values = np.atleast_1d(getattr(self, name))
+            if np.all(np.isfinite(values)) and (
+                rule not in ("+", "0+") or np.all(values > 0.0 if rule == "+" else values >= 0.0)
+            ):
+                continue  # the common case, vectorised; the loop below words a failure
             for i, v in enumerate(values):
                 whole = key.startswith(("general.", "hydraulics.", "bucket."))
                 label = key if whole else f"{JOINTS[i]}.{key}"  # per-joint: boom./arm./bucket.
@@ -381,8 +385,11 @@ class Machine:
         stroke gives one angle, which :func:`~excavsim.model.linkage.joint_angle` relies on). Raises
         :class:`MachineError` naming the joint, the angle and the stroke found there.
         """
-        from excavsim.model.linkage import cylinder_lengths  # the linkage needs a Machine
+        from excavsim.model.linkage import cylinder_lengths, geometry_key  # needs a Machine
 
+        key = (geometry_key(self), self.joint_min.tobytes(), self.joint_max.tobytes(), samples)
+        if key in _STROKES_CHECKED:  # a geometry passes or fails whatever the masses or hydraulics
+            return
         where = origin or f"machine {self.name!r}"
         mid = 0.5 * (self.joint_min + self.joint_max)
         for i, joint in enumerate(JOINTS):
@@ -417,6 +424,14 @@ class Machine:
                     f"{declared}: it turns near {math.degrees(angles[turn]):.2f} deg (stroke "
                     f"{strokes[turn] * 1e3:.1f} mm), so a stroke would not give one angle"
                 )
+        if len(_STROKES_CHECKED) >= 1024:
+            _STROKES_CHECKED.clear()
+        _STROKES_CHECKED.add(key)
+
+
+#: Geometries (with their joint ranges) that passed Machine.check_strokes, so a sweep over masses
+#: or hydraulics checks its geometry once.
+_STROKES_CHECKED: set[tuple] = set()
 
 
 def builtin_machines() -> list[str]:

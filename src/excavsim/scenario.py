@@ -290,13 +290,22 @@ class Scenario:
     environment: EnvironmentSpec
     desired_force: np.ndarray
     controller: ControllerSpec
-    source: str = field(repr=False)
     sources: Mapping[str, str] = field(default_factory=dict, repr=False)
     _file: _File | None = field(default=None, repr=False)
+    _source_text: str | None = field(default=None, repr=False)  # None: render on first use
 
     def __post_init__(self) -> None:
         _set_arrays(self, {"desired_force": (2,)})
         object.__setattr__(self, "sources", MappingProxyType(dict(self.sources)))
+
+    @property
+    def source(self) -> str:
+        """The TOML text that gives this scenario (rendered from its parsed file on first use:
+        a sweep builds thousands of variants and reads the text of none)."""
+        if self._source_text is None:
+            text = _render_toml(self._file.data) if self._file is not None else ""
+            object.__setattr__(self, "_source_text", text)
+        return self._source_text
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -314,18 +323,21 @@ class Scenario:
         None). Raises :class:`ScenarioError`.
         """
         folder = Path(folder) if folder is not None else None
-        return cls._build(data, origin, source, _File({}, origin, folder))
+        return cls._build(copy.deepcopy(dict(data)), origin, source, _File({}, origin, folder))
 
     @classmethod
-    def _build(
-        cls, data: Mapping[str, Any], origin: str, source: str | None, file: _File
-    ) -> Scenario:
-        data = copy.deepcopy(dict(data))
+    def _build(cls, data: dict[str, Any], origin: str, source: str | None, file: _File) -> Scenario:
+        # ``data`` becomes the scenario's own (callers pass a copy nobody else holds)
         scenario = _read(data, origin, file.folder)
-        text = source if source is not None else _render_toml(data)
         return dataclasses.replace(
-            scenario, source=text, _file=dataclasses.replace(file, data=data)
+            scenario, _source_text=source, _file=dataclasses.replace(file, data=data)
         )
+
+    @classmethod
+    def _from_owned_dict(cls, data: dict[str, Any], origin: str, folder: str | None) -> Scenario:
+        """:meth:`from_dict` without the defensive copy, for a ``data`` made for this call."""
+        folder_path = Path(folder) if folder is not None else None
+        return cls._build(data, origin, None, _File({}, origin, folder_path))
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed, in SI, validated like a file.
@@ -528,7 +540,6 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
         environment=environment,
         desired_force=desired,
         controller=controller,
-        source="",
         sources=r.sources,
     )
 
@@ -907,14 +918,26 @@ def _read_controller(r: Reader, data: Mapping) -> ControllerSpec:
 
 
 # ----------------------------------------------------------------- reach of the task
-def _samples(points: np.ndarray) -> list[tuple[np.ndarray, str]]:
-    """The vertices first, then points along each segment at _SAMPLE_SPACING or finer, labelled."""
-    out = [(p, f"vertex {i + 1}") for i, p in enumerate(points)]
+def _samples(points: np.ndarray) -> np.ndarray:
+    """(N, 2): the vertices first, then points along each segment at _SAMPLE_SPACING or finer."""
+    out = [np.asarray(points, dtype=float)]
     for i in range(len(points) - 1):
         a, b = points[i], points[i + 1]
-        n = max(2, math.ceil(float(np.hypot(*(b - a))) / _SAMPLE_SPACING))
-        for k in range(1, n):
-            out.append((a + (b - a) * k / n, f"segment {i + 1}-{i + 2}, {100 * k / n:.0f} % along"))
+        k = np.arange(1, _segment_divisions(a, b))
+        out.append(a + (b - a) * k[:, None] / _segment_divisions(a, b))
+    return np.concatenate(out)
+
+
+def _segment_divisions(a: np.ndarray, b: np.ndarray) -> int:
+    return max(2, math.ceil(float(np.hypot(*(b - a))) / _SAMPLE_SPACING))
+
+
+def _sample_labels(points: np.ndarray) -> list[str]:
+    """The label of each sample of :func:`_samples`, same order (only to word a failure)."""
+    out = [f"vertex {i + 1}" for i in range(len(points))]
+    for i in range(len(points) - 1):
+        n = _segment_divisions(points[i], points[i + 1])
+        out += [f"segment {i + 1}-{i + 2}, {100 * k / n:.0f} % along" for k in range(1, n)]
     return out
 
 
@@ -936,12 +959,11 @@ def _check_reach(
             )
         )
     gamma = path.orientation
-    samples = _samples(path.points)
-    points = np.array([p for p, _ in samples])
+    points = _samples(path.points)
     if all(_all_reachable(machine, points + shift, gamma) for shift, _ in shifts):
         return  # the vectorised check passed; the loop below only words the first failure
     for shift, what in shifts:
-        for point, label in samples:
+        for point, label in zip(points, _sample_labels(path.points), strict=True):
             x, y = point + shift
             problem = _reach_problem(machine, float(x), float(y), gamma)
             if problem:

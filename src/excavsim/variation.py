@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim._tomlread import parse_toml
+from excavsim._tomlread import copy_tree, parse_toml
 from excavsim.scenario import Scenario
 
 
@@ -339,10 +339,10 @@ class Variants:
     def build(self, values: Sequence[Any], run_id: int) -> Scenario:
         """The scenario of run ``run_id``: ``template`` with its ``values`` (one per axis, as
         written) applied, read like a file; raises :class:`ScenarioError`."""
-        data = copy.deepcopy(self.template)
+        data = copy_tree(self.template)
         for target, axis, value in zip(self.targets, self.axes, values, strict=True):
             apply(data, target, value, axis.relative)
-        return Scenario.from_dict(data, origin=f"{self.name} run {run_id}", folder=self.folder)
+        return Scenario._from_owned_dict(data, f"{self.name} run {run_id}", self.folder)
 
 
 @dataclass(frozen=True)

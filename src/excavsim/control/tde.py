@@ -235,7 +235,7 @@ def check_tde_stability(machine: Machine, path_joint_angles, inertia_estimate) -
     from excavsim.model.dynamics import mass_matrix  # late: the dynamics need only a Machine
 
     q = np.atleast_2d(np.asarray(path_joint_angles, dtype=float))
-    d = np.stack([mass_matrix(machine, qi) for qi in q])
+    d = mass_matrix(machine, q)  # (N, 3, 3)
     rho = tde_spectral_radius(d, inertia_estimate)
     worst = int(np.argmax(rho))
     ok = bool(np.all(rho < 1.0))

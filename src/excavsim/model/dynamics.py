@@ -57,14 +57,16 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
     ----------
     machine : Machine
         Uses ``link_length``, ``link_mass``, ``com_distance``, ``link_inertia``.
-    q : array_like, shape (3,)
-        Joint angles [rad].
+    q : array_like, shape (3,) or (N, 3)
+        Joint angles [rad]; (N, 3): N poses at once.
 
     Returns
     -------
-    numpy.ndarray, shape (3, 3)
+    numpy.ndarray, shape (3, 3) or (N, 3, 3)
         D [kg m^2], symmetric positive definite; depends on theta2 and theta3 only.
     """
+    if np.ndim(q) == 2:
+        return _mass_matrices(machine, np.asarray(q, dtype=float))
     q = _joint_vector(q, "q")
     d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
     cos2, cos3, cos23 = math.cos(q[1]), math.cos(q[2]), math.cos(q[1] + q[2])
@@ -75,6 +77,22 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
     d22 = d2 + 2.0 * k_c * cos3
     d23 = d3 + k_c * cos3
     return np.array([[d11, d12, d13], [d12, d22, d23], [d13, d23, d3]])
+
+
+def _mass_matrices(machine: Machine, q: np.ndarray) -> np.ndarray:
+    """D at each row of ``q`` (N, 3): the formulas of :func:`mass_matrix`, vectorised."""
+    if q.shape[1] != 3:
+        raise ValueError(f"q: expected shape (3,) or (N, 3), got {q.shape}")
+    d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
+    cos2, cos3, cos23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
+    d = np.empty((len(q), 3, 3))
+    d[:, 0, 0] = d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3
+    d[:, 0, 1] = d[:, 1, 0] = d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3
+    d[:, 0, 2] = d[:, 2, 0] = d3 + k_b * cos23 + k_c * cos3
+    d[:, 1, 1] = d2 + 2.0 * k_c * cos3
+    d[:, 1, 2] = d[:, 2, 1] = d3 + k_c * cos3
+    d[:, 2, 2] = d3
+    return d
 
 
 def coriolis(machine: Machine, q, qd) -> np.ndarray:

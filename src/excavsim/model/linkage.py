@@ -23,6 +23,29 @@ from excavsim.machine import JOINTS, Machine
 
 _FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
 
+#: The Machine fields the linkages read (tests/test_linkage.py checks no other field changes a
+#: cylinder length): what is derived from the geometry alone can be cached on these.
+GEOMETRY_FIELDS = (
+    "link_length",
+    "stroke_max",
+    "cylinder_length_min",
+    "triangle_pin_a",
+    "triangle_pin_b",
+    "triangle_pin_angle",
+    "triangle_direction",
+    "fourbar_base",
+    "fourbar_rocker_pivot",
+    "fourbar_crank_length",
+    "fourbar_crank_angle",
+    "fourbar_link_length",
+    "fourbar_rocker_length",
+)
+
+
+def geometry_key(machine: Machine) -> tuple[bytes, ...]:
+    """A hashable key of the machine's linkage geometry (:data:`GEOMETRY_FIELDS`)."""
+    return tuple(np.asarray(getattr(machine, f), dtype=float).tobytes() for f in GEOMETRY_FIELDS)
+
 
 def _triangle(machine: Machine, i: int, theta: float) -> tuple[float, float, float]:
     """Length L [m], moment arm r [m/rad] and dr/dtheta [m/rad^2] of triangle cylinder i (0, 1)."""

@@ -118,8 +118,22 @@ def end_stop_angles(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarra
     Returns ``(low, high, low_is_zero)``, each (3,): the end-stop angle below and above the declared
     joint range [rad], and 1.0 where the lower angle is the stroke-0 end. Found by root finding on
     :func:`linkage.stroke` outside the declared range (the geometry is checked at load time to keep
-    the stroke inside [0, S] within the range, and monotonic across it).
+    the stroke inside [0, S] within the range, and monotonic across it). Cached on the geometry
+    and the joint ranges: a sweep over masses or hydraulics finds them once.
     """
+    key = (linkage.geometry_key(machine), machine.joint_min.tobytes(), machine.joint_max.tobytes())
+    found = _END_STOPS.get(key)
+    if found is None:
+        if len(_END_STOPS) >= 256:
+            _END_STOPS.clear()
+        found = _END_STOPS[key] = _find_end_stops(machine)
+    return tuple(a.copy() for a in found)  # type: ignore[return-value]
+
+
+_END_STOPS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _find_end_stops(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     low, high, low_is_zero = np.empty(3), np.empty(3), np.empty(3)
     mid = 0.5 * (machine.joint_min + machine.joint_max)
 
