@@ -298,6 +298,7 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
                     tmp[i] = x[i] + c * h * k[stage - 1, i]
             for i in range(2):
                 xe[i] = xe0[i] + xed[i] * (ts - t0)
+            kx, ky, bx, by = _core.contact_coefficients(E, ts)
             p1 = tmp[0]
             p2 = tmp[0] + tmp[1]
             p3 = p2 + tmp[2]
@@ -316,7 +317,10 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
                 torque[0],
                 torque[1],
                 torque[2],
-                ts,
+                kx,
+                ky,
+                bx,
+                by,
                 xe,
                 xed,
             )

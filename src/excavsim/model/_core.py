@@ -82,7 +82,8 @@ TRI_A2B2 = 98  # 2: a^2 + b^2 of each triangle
 TRI_2AB = 100  # 2: 2 a b
 FB_DIFF2 = 102  # l_MN^2 - l_KN^2
 FB_LMN2 = 103  # l_MN^2
-N_PARAMS = 104
+INV_FRICTION_VELOCITY = 104  # 3: 1 / v_s
+N_PARAMS = 107
 
 # Offsets into the flat contact array E (spring-damper of Eq. 24; k(t) = k0 + k1 sin(w t) per axis).
 C_ACTIVE = 0
@@ -165,6 +166,7 @@ def core_params(
     P[TRI_2AB : TRI_2AB + 2] = 2.0 * a * b
     P[FB_DIFF2] = f.fourbar_rocker_length**2 - f.fourbar_link_length**2
     P[FB_LMN2] = f.fourbar_rocker_length**2
+    P[INV_FRICTION_VELOCITY : INV_FRICTION_VELOCITY + 3] = 1.0 / np.asarray(f.friction_velocity)
     assert np.all(np.isfinite(P)), "core parameter layout has a gap"
     return P
 
@@ -209,21 +211,45 @@ def _tanh(z):
 
 
 @_jit_kernel
-def _coefficient(E, offset, t):
-    # a + b sin(w t) of one contact coefficient: amplitude at offset + 2, frequency at offset + 4
-    amplitude = E[offset + 2]
-    if amplitude == 0.0:
-        return E[offset]
-    return E[offset] + amplitude * math.sin(E[offset + 4] * t)
+def contact_coefficients(E, t):
+    """Eq. (24)'s coefficients at time t: (k_x, k_y, b_x, b_y), each a + b sin(w t).
+
+    A damping that varies at its axis's stiffness frequency shares that sine (the paper's case),
+    so an RK4 step evaluates one sine per axis and distinct time. Zeros when no contact.
+    """
+    if E[C_ACTIVE] == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    kx, bx = _axis_coefficients(E, 0, t)
+    ky, by = _axis_coefficients(E, 1, t)
+    return kx, ky, bx, by
 
 
 @_jit_inline
-def _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed):
-    """Eq. (24): force (fx, fy) of the tip at (tip_x, tip_y) moving at (vx, vy) on the environment."""
-    fx = _coefficient(E, C_K0, t) * (tip_x - xe[0]) + _coefficient(E, C_B0, t) * (vx - xed[0])
-    fy = _coefficient(E, C_K0 + 1, t) * (tip_y - xe[1]) + _coefficient(E, C_B0 + 1, t) * (
-        vy - xed[1]
-    )
+def _axis_coefficients(E, j, t):
+    # (k, b) of axis j at time t; see contact_coefficients
+    k_amplitude = E[C_K1 + j]
+    b_amplitude = E[C_B1 + j]
+    sine = 0.0
+    if k_amplitude == 0.0:
+        k = E[C_K0 + j]
+    else:
+        sine = math.sin(E[C_KW + j] * t)
+        k = E[C_K0 + j] + k_amplitude * sine
+    if b_amplitude == 0.0:
+        b = E[C_B0 + j]
+    elif k_amplitude != 0.0 and E[C_BW + j] == E[C_KW + j]:
+        b = E[C_B0 + j] + b_amplitude * sine
+    else:
+        b = E[C_B0 + j] + b_amplitude * math.sin(E[C_BW + j] * t)
+    return k, b
+
+
+@_jit_inline
+def _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
+    """Eq. (24): force (fx, fy) of the tip at (tip_x, tip_y) moving at (vx, vy) on the environment,
+    with the coefficients (k, b) at this time (:func:`contact_coefficients`)."""
+    fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
+    fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
     if E[C_UNILATERAL] != 0.0:
         fx = min(fx, 0.0)
         fy = min(fy, 0.0)
@@ -279,11 +305,14 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
 
 
 @_jit_inline
-def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed):
+def rigid_acceleration(
+    P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
+):
     """Joint accelerations of Eq. (3), D qdd = tau - h - G - J_xy^T F_e, from sines/cosines.
 
     ``s_i, co_i`` are sin/cos of the absolute link angles phi_i; ``w`` the joint rates; ``tau`` the
-    joint torques [N m]; the contact (if active in ``E``) acts at the tip. Returns (3 floats).
+    joint torques [N m]; the contact (if active in ``E``, coefficients ``k, b`` at this time) acts
+    at the tip. Returns (3 floats).
     """
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
@@ -325,7 +354,7 @@ def rigid_acceleration(P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, 
         tip_y = l1 * s1 + l2 * s2 + l3 * s3
         vx = j11 * w1 + j12 * w2 + j13 * w3
         vy = j21 * w1 + j22 * w2 + j23 * w3
-        fx, fy = _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed)
+        fx, fy = _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
         tau1 -= j11 * fx + j21 * fy
         tau2 -= j12 * fx + j22 * fy
         tau3 -= j13 * fx + j23 * fy
@@ -406,7 +435,7 @@ def _cylinder(P, i, length, xpd, x, u, dx):
         p1 * a1
         - p2 * a2
         - P[VISCOUS + i] * xpd
-        - P[COULOMB + i] * _tanh(xpd / P[FRICTION_VELOCITY + i])
+        - P[COULOMB + i] * _tanh(xpd * P[INV_FRICTION_VELOCITY + i])
     )
 
 
@@ -418,6 +447,13 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     valve commands [V]; ``xe``, ``xed`` (2,) environment position and velocity [m, m/s] at time
     ``t``. Allocation-free.
     """
+    kx, ky, bx, by = contact_coefficients(E, t)
+    derivative_with(P, E, kx, ky, bx, by, x, u, xe, xed, dx)
+
+
+@_jit_kernel
+def derivative_with(P, E, kx, ky, bx, by, x, u, xe, xed, dx):
+    """:func:`derivative` with the contact coefficients at this time already evaluated."""
     w1, w2, w3 = x[3], x[4], x[5]
     # absolute angles phi_i and their sines/cosines (spec section 3)
     ph1 = x[0]
@@ -439,7 +475,7 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     tau2 = r1 * _cylinder(P, 1, len_1, r1 * w2, x, u, dx)
     tau3 = r2 * _cylinder(P, 2, len_2, r2 * w3, x, u, dx)
     a1, a2, a3 = rigid_acceleration(
-        P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, t, xe, xed
+        P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
     )
     dx[0] = w1
     dx[1] = w2
@@ -488,22 +524,26 @@ def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     xe = work[5]  # (2 used) a whole row keeps the C layout the kernels are compiled for
     for step in range(n_sub):
         t = t0 + step * h
+        # the contact coefficients at the step's three distinct times (stages 2 and 3 share one)
+        kx0, ky0, bx0, by0 = contact_coefficients(E, t)
+        kxm, kym, bxm, bym = contact_coefficients(E, t + 0.5 * h)
+        kx1, ky1, bx1, by1 = contact_coefficients(E, t + h)
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t - t0)
-        derivative(P, E, x, u, t, xe, xed, k1)
+        derivative_with(P, E, kx0, ky0, bx0, by0, x, u, xe, xed, k1)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + 0.5 * h * k1[k]
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t + 0.5 * h - t0)
-        derivative(P, E, tmp, u, t + 0.5 * h, xe, xed, k2)
+        derivative_with(P, E, kxm, kym, bxm, bym, tmp, u, xe, xed, k2)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + 0.5 * h * k2[k]
-        derivative(P, E, tmp, u, t + 0.5 * h, xe, xed, k3)
+        derivative_with(P, E, kxm, kym, bxm, bym, tmp, u, xe, xed, k3)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + h * k3[k]
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t + h - t0)
-        derivative(P, E, tmp, u, t + h, xe, xed, k4)
+        derivative_with(P, E, kx1, ky1, bx1, by1, tmp, u, xe, xed, k4)
         for k in range(STATE_SIZE):
             x[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
         status, where = check_state(P, x)
@@ -613,4 +653,5 @@ def contact_force(P, E, x, t, xe, xed, out):
     tip_y = l1 * s1 + l2 * s2 + l3 * s3
     vx = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
     vy = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
-    out[0], out[1] = _spring_damper(E, t, tip_x, tip_y, vx, vy, xe, xed)
+    kx, ky, bx, by = contact_coefficients(E, t)
+    out[0], out[1] = _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
