@@ -40,14 +40,15 @@ import signal
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pyarrow as pa
 
 from excavsim.scenario import Scenario, ScenarioError, load_scenario
-from excavsim.sweep_store import ChunkStore, rows_to_table, with_metadata
 from excavsim.variation import Plan, SweepError, Variants, make_plan, parse_axes
+
+if TYPE_CHECKING:  # pyarrow is the parent's (tables); a worker process never imports it
+    import pyarrow as pa
 
 __all__ = ["SweepError", "Progress", "sweep", "run_chunk", "figure_path"]
 
@@ -279,6 +280,8 @@ def sweep(
         raise SweepError(f"--chunk-size {chunk_size}: must be a whole number >= 1")
     if resume and out is None:
         raise SweepError("resume needs out, the results file of the sweep to continue")
+    from excavsim.sweep_store import ChunkStore
+
     manifest = _manifest(plan, base)
     if out is not None and figure_path(out) == Path(out):
         raise SweepError(f"--out {out}: the table needs another suffix than the figure's .png")
@@ -294,6 +297,8 @@ def sweep(
 
 
 def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figure) -> pa.Table:
+    from excavsim.sweep_store import rows_to_table, with_metadata
+
     units = manifest["units"]
     n_workers = workers or default_workers()
     if client is not None:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from excavsim.machine import JOINTS, Machine
 
@@ -175,6 +174,8 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
             f"bucket cylinder stroke {x_p[2] * 1e3:.1f} mm: not reached within the declared range "
             f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
         )
+    from scipy.optimize import brentq  # late: ~0.3 s to import, rarely needed
+
     q[2] = brentq(residual, lo, hi, xtol=1e-14, rtol=1e-14)
     for i in range(2):
         lo, hi = machine.joint_min[i], machine.joint_max[i]

@@ -31,7 +31,6 @@ from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from excavsim.machine import JOINTS, Machine
 from excavsim.model import _core, dynamics, hydraulics, kinematics, linkage
@@ -166,9 +165,31 @@ def _bracket_root(f: Callable[[float], float], start: float, direction: float) -
         except ValueError:  # four-bar no longer closes: the end stop is before this angle
             return a
         if fa == 0.0 or fa * fb < 0.0:
-            return brentq(f, min(a, b), max(a, b), xtol=1e-13)
+            return _bisect(f, a, fa, b)
         a, fa = b, fb
     return a
+
+
+def _bisect(f: Callable[[float], float], a: float, fa: float, b: float) -> float:
+    """The sign change of f in the 0.5-deg bracket [a, b] (f(a) = fa), to the last bit.
+
+    Plain bisection, 60 halvings at most, rather than scipy's brentq: this runs in every sweep
+    worker and importing scipy.optimize costs ~0.3 s there.
+    """
+    if fa == 0.0:
+        return a
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        if mid in (a, b):
+            break
+        fm = f(mid)
+        if fm == 0.0:
+            return mid
+        if (fm < 0.0) == (fa < 0.0):
+            a, fa = mid, fm
+        else:
+            b = mid
+    return 0.5 * (a + b)
 
 
 @lru_cache(maxsize=64)
