@@ -171,17 +171,40 @@ def jacobian(P, q, J):
 
 
 @_jit
-def jacobian_dot(P, q, qd, Jd):
-    """Time derivative of the Jacobian along qd into Jd (3, 3)."""
+def forward_and_jacobian(P, q, out, J):
+    """:func:`forward` into out and :func:`jacobian` into J, from one set of sines and cosines."""
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     p1 = q[0]
     p2 = q[0] + q[1]
     p3 = p2 + q[2]
+    sin1, sin2, sin3 = math.sin(p1), math.sin(p2), math.sin(p3)
+    cos1, cos2, cos3 = math.cos(p1), math.cos(p2), math.cos(p3)
+    out[0] = l1 * cos1 + l2 * cos2 + l3 * cos3
+    out[1] = l1 * sin1 + l2 * sin2 + l3 * sin3
+    out[2] = p3
+    s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
+    c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
+    J[0, 0] = -(s1 + s2 + s3)
+    J[0, 1] = -(s2 + s3)
+    J[0, 2] = -s3
+    J[1, 0] = c1 + c2 + c3
+    J[1, 1] = c2 + c3
+    J[1, 2] = c3
+    J[2, 0] = 1.0
+    J[2, 1] = 1.0
+    J[2, 2] = 1.0
+    return sin1, cos1, sin2, cos2, sin3, cos3
+
+
+@_jit
+def jacobian_dot_from(P, sin1, cos1, sin2, cos2, sin3, cos3, qd, Jd):
+    """:func:`jacobian_dot` from the sines and cosines of the absolute angles."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     w1 = qd[0]
     w2 = qd[0] + qd[1]
     w3 = w2 + qd[2]
-    c1, c2, c3 = l1 * math.cos(p1) * w1, l2 * math.cos(p2) * w2, l3 * math.cos(p3) * w3
-    s1, s2, s3 = l1 * math.sin(p1) * w1, l2 * math.sin(p2) * w2, l3 * math.sin(p3) * w3
+    c1, c2, c3 = l1 * cos1 * w1, l2 * cos2 * w2, l3 * cos3 * w3
+    s1, s2, s3 = l1 * sin1 * w1, l2 * sin2 * w2, l3 * sin3 * w3
     Jd[0, 0] = -(c1 + c2 + c3)
     Jd[0, 1] = -(c2 + c3)
     Jd[0, 2] = -c3
@@ -191,6 +214,17 @@ def jacobian_dot(P, q, qd, Jd):
     Jd[2, 0] = 0.0
     Jd[2, 1] = 0.0
     Jd[2, 2] = 0.0
+
+
+@_jit
+def jacobian_dot(P, q, qd, Jd):
+    """Time derivative of the Jacobian along qd into Jd (3, 3)."""
+    p1 = q[0]
+    p2 = q[0] + q[1]
+    p3 = p2 + q[2]
+    jacobian_dot_from(
+        P, math.sin(p1), math.cos(p1), math.sin(p2), math.cos(p2), math.sin(p3), math.cos(p3), qd, Jd
+    )
 
 
 @_jit
@@ -258,12 +292,16 @@ def moment_arm_derivative(P, q, out):
 
 # ----------------------------------------------------------------------------- controller pieces
 @_jit
-def _model_force(P, E, t, q, qd, xe, xed, out, x):
-    """Contact force at the reference model's tip; ``x`` (>= 6,) is scratch."""
-    for i in range(3):
-        x[i] = q[i]
-        x[3 + i] = qd[i]
-    _core.contact_force(P, E, x, t, xe, xed, out)
+def _model_force(E, t, tip, tip_rate, xe, xed, out):
+    """Contact force (Eq. 24) at the reference model's tip (pose ``tip``, velocity ``tip_rate``)."""
+    out[0] = 0.0
+    out[1] = 0.0
+    if E[_core.C_ACTIVE] == 0.0:
+        return
+    kx, ky, bx, by = _core.contact_coefficients(E, t)
+    out[0], out[1] = _core._spring_damper(
+        E, kx, ky, bx, by, tip[0], tip[1], tip_rate[0], tip_rate[1], xe, xed
+    )
 
 
 @_jit
@@ -435,13 +473,14 @@ def controller_step(
     q = x[0:3]
     length = W[0]
     arm = W[1]
-    _core.cylinder_geometry(P, q, length, arm)
+    arm_now = W[29]  # the moment arms at q, kept (arm is reused below)
+    _core.cylinder_geometry(P, q, length, arm_now)
     stroke = W[2]
     for i in range(3):
         stroke[i] = length[i] - P[LENGTH_MIN + i]
     torque_now = W[3]
     for i in range(3):
-        torque_now[i] = arm[i] * (x[6 + i] * P[AREA_HEAD + i] - x[9 + i] * P[AREA_ROD + i])
+        torque_now[i] = arm_now[i] * (x[6 + i] * P[AREA_HEAD + i] - x[9 + i] * P[AREA_ROD + i])
     u = W[4]
     zero3 = W[5]
     zero3[:] = 0.0
@@ -500,20 +539,19 @@ def controller_step(
         for i in range(3):
             mq[i] = S[S_MQ + i]
             mqd[i] = S[S_MQD + i]
-        jacobian(P, mq, J)
         tip = W[15]
-        forward(P, mq, tip)
+        trig = forward_and_jacobian(P, mq, tip, J)
         tip_rate = W[16]
         for i in range(3):
             tip_rate[i] = J[i, 0] * mqd[0] + J[i, 1] * mqd[1] + J[i, 2] * mqd[2]
-        _model_force(P, E, t, mq, mqd, env_pos, env_vel, model_force, MW[5])
+        _model_force(E, t, tip, tip_rate, env_pos, env_vel, model_force)
         for a in range(2):
             ferr = C[FORCE_D + a] - model_force[a]
             rate_err = ref_vel[a] - tip_rate[a]
             v[a] = ref_acc[a] + (C[IMP_B + a] * (rate_err + S[S_W + a]) + ferr) / C[IMP_M + a]
             S[S_W + a] = S[S_W + a] + C[IMP_ETA + a] * ferr / C[IMP_B + a]
         v[2] = 0.0 + C[ORI_KD] * (-tip_rate[2]) + C[ORI_KP] * (orientation - tip[2])
-        jacobian_dot(P, mq, mqd, Jd)
+        jacobian_dot_from(P, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], mqd, Jd)
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
         solve3(J, rhs, u_acc)  # Eq. (23)
@@ -532,9 +570,8 @@ def controller_step(
 
     # contour compensation (Eqs. 16-18 [C]) against the commanded path
     tip_now = W[15]
-    forward(P, q, tip_now)
+    forward_and_jacobian(P, q, tip_now, J)
     eps = -c_x * (tip_c[0] - tip_now[0]) + c_y * (tip_c[1] - tip_now[1])
-    jacobian(P, q, J)
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     r0 = -C[WEIGHTS] * c_x * eps
     r1 = C[WEIGHTS + 1] * c_y * eps
@@ -559,13 +596,11 @@ def controller_step(
     feedforward = W[27]
     feedforward[:] = 0.0
     if C[FF_ON] != 0.0:
-        jacobian(P, q, J)
-        torque = W[18]
+        torque = W[18]  # J is still the Jacobian at q (contour compensation above)
         _tde(C, S, DT_FF, S_FF_Q1, q, u_acc, J, force, S_TAU_MEAS, torque, W[19:21])
         cyl_force = W[28]
-        _core.cylinder_geometry(P, q, length, arm)
         for i in range(3):
-            cyl_force[i] = torque[i] / arm[i]
+            cyl_force[i] = torque[i] / arm_now[i]
         _valve_feedforward(P, cyl_force, stroke_rate, feedforward)
     _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u)
     for i in range(3):

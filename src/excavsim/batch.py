@@ -129,6 +129,9 @@ class _Serial:
     def as_completed(self, futures):
         return iter(futures)
 
+    def release(self):
+        pass
+
     def close(self):
         pass
 
@@ -138,6 +141,7 @@ class _Local:
 
     def __init__(self, n: int):
         ctx = multiprocessing.get_context("spawn")
+        self.manager = None
         self.pool = cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_quiet_worker)
 
     def submit(self, fn, *args):
@@ -146,8 +150,16 @@ class _Local:
     def as_completed(self, futures):
         return cf.as_completed(futures)
 
+    def release(self):
+        """Let the idle workers exit without waiting for them (close() waits)."""
+        # the pool's manager thread joins the worker processes; shutdown(wait=False) forgets it
+        self.manager = getattr(self.pool, "_executor_manager_thread", None)
+        self.pool.shutdown(wait=False)
+
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
+        if self.manager is not None:
+            self.manager.join()
 
 
 class _Dask:
@@ -163,6 +175,9 @@ class _Dask:
         from distributed import as_completed
 
         return as_completed(futures)
+
+    def release(self):
+        pass
 
     def close(self):
         pass
@@ -218,9 +233,18 @@ def _units(plan: Plan) -> dict[str, str]:
     }
 
 
-def _chunks(ids: Sequence[int], size: int) -> Iterator[list[int]]:
-    for i in range(0, len(ids), size):
-        yield list(ids[i : i + size])
+def _chunks(ids: Sequence[int], size: int, guided_workers: int = 0) -> Iterator[list[int]]:
+    """``ids`` in chunks of ``size``; with ``guided_workers``, the chunks shrink toward the end
+    (never above a quarter of what is left per worker, at least 2 runs), so the workers finish
+    together instead of one running a last full chunk while the others wait."""
+    i = 0
+    while i < len(ids):
+        n = size
+        if guided_workers:
+            left = len(ids) - i
+            n = min(size, max(2, math.ceil(left / (4 * guided_workers))))
+        yield list(ids[i : i + n])
+        i += n
 
 
 def figure_path(out: str | Path) -> Path:
@@ -297,8 +321,6 @@ def sweep(
 
 
 def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figure) -> pa.Table:
-    from excavsim.sweep_store import rows_to_table, with_metadata
-
     units = manifest["units"]
     n_workers = workers or default_workers()
     if client is not None:
@@ -307,6 +329,7 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
     done_ids = store.finished_ids() if store is not None else set()
     todo = [i for i in range(len(plan)) if i not in done_ids]
     size = chunk_size or max(1, min(_MAX_CHUNK, math.ceil(len(todo) / (4 * n_workers))))
+    guided = 0 if chunk_size else n_workers
     rows: list[dict] = []
     total = len(plan)
     done = total - len(todo)
@@ -326,7 +349,8 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
                 )
             else:
                 futures = [
-                    executor.submit(run_chunk, *args, _runs(plan, c)) for c in _chunks(todo, size)
+                    executor.submit(run_chunk, *args, _runs(plan, c))
+                    for c in _chunks(todo, size, guided)
                 ]
                 finished = executor.as_completed(futures)
             for future in finished:
@@ -345,10 +369,19 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
                 done += len(chunk)
                 if progress is not None:
                     progress(done, total)
+            executor.release()  # every run is in: the workers exit while the table is merged
+            return _finish(store, rows, manifest, units, out, figure)
         finally:
             for f in futures:
                 f.cancel()
             executor.close()
+    return _finish(store, rows, manifest, units, out, figure)
+
+
+def _finish(store, rows, manifest, units, out, figure) -> pa.Table:
+    """The merged table (written to ``out`` with its figure when given)."""
+    from excavsim.sweep_store import rows_to_table, with_metadata
+
     if store is not None:
         table = store.merge(units)
     else:
