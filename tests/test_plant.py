@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from excavsim.machine import Machine
 from excavsim.model import _core, dynamics, linkage, plant
@@ -319,3 +321,15 @@ def test_end_stop_angles_are_cached_on_the_geometry_only(machine):
     low, _, _ = plant.end_stop_angles(machine)
     low[:] = 0.0
     assert np.all(plant.end_stop_angles(machine)[0] != 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    base=st.floats(-2 * np.pi, 2 * np.pi),
+    step=st.floats(-2e-2, 2e-2),
+)
+def test_sines_of_a_nearby_angle_by_rotation_equal_libm(base, step):
+    # the RK4 stages take their sines and cosines by rotating those of the step's start
+    s, c = _core._sincos_near(base + step, base, math.sin(base), math.cos(base))
+    assert abs(s - math.sin(base + step)) <= 1e-15
+    assert abs(c - math.cos(base + step)) <= 1e-15

@@ -223,7 +223,15 @@ def jacobian_dot(P, q, qd, Jd):
     p2 = q[0] + q[1]
     p3 = p2 + q[2]
     jacobian_dot_from(
-        P, math.sin(p1), math.cos(p1), math.sin(p2), math.cos(p2), math.sin(p3), math.cos(p3), qd, Jd
+        P,
+        math.sin(p1),
+        math.cos(p1),
+        math.sin(p2),
+        math.cos(p2),
+        math.sin(p3),
+        math.cos(p3),
+        qd,
+        Jd,
     )
 
 

@@ -448,20 +448,44 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     ``t``. Allocation-free.
     """
     kx, ky, bx, by = contact_coefficients(E, t)
-    derivative_with(P, E, kx, ky, bx, by, x, u, xe, xed, dx)
-
-
-@_jit_kernel
-def derivative_with(P, E, kx, ky, bx, by, x, u, xe, xed, dx):
-    """:func:`derivative` with the contact coefficients at this time already evaluated."""
-    w1, w2, w3 = x[3], x[4], x[5]
-    # absolute angles phi_i and their sines/cosines (spec section 3)
-    ph1 = x[0]
-    ph2 = x[0] + x[1]
-    ph3 = ph2 + x[2]
+    ph1, ph2, ph3 = absolute_angles(x)
     s1, co1 = math.sin(ph1), math.cos(ph1)
     s2, co2 = math.sin(ph2), math.cos(ph2)
     s3, co3 = math.sin(ph3), math.cos(ph3)
+    derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, xed, dx)
+
+
+@_jit_inline
+def absolute_angles(x):
+    """The absolute link angles phi_1 = theta1, phi_2 = theta1 + theta2, phi_3 = phi_2 + theta3."""
+    ph2 = x[0] + x[1]
+    return x[0], ph2, ph2 + x[2]
+
+
+# Below this angle step the sine and cosine of a nearby angle come from a rotation (see _sincos_near)
+_SMALL_ANGLE = 1e-2
+
+
+@_jit_inline
+def _sincos_near(angle, base, sin_base, cos_base):
+    """(sin, cos) of ``angle`` from those of a nearby ``base`` angle: the rotation by
+    d = angle - base with sin d, cos d from their Taylor series, whose first omitted terms are
+    below 3e-24 for |d| <= 1e-2 (an RK4 stage moves a joint ~1e-4 rad), so the result agrees with
+    libm to a few ulp at a fifth of its cost; farther away, libm."""
+    d = angle - base
+    if abs(d) > _SMALL_ANGLE:
+        return math.sin(angle), math.cos(angle)
+    d2 = d * d
+    sin_d = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cos_d = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return sin_base * cos_d + cos_base * sin_d, cos_base * cos_d - sin_base * sin_d
+
+
+@_jit_kernel
+def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, xed, dx):
+    """:func:`derivative` with the contact coefficients (:func:`contact_coefficients`) and the
+    sines and cosines of the absolute link angles (:func:`absolute_angles`) already evaluated."""
+    w1, w2, w3 = x[3], x[4], x[5]
     # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
     cq2 = co2 * co1 + s2 * s1
     sq2 = s2 * co1 - co2 * s1
@@ -528,22 +552,39 @@ def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
         kx0, ky0, bx0, by0 = contact_coefficients(E, t)
         kxm, kym, bxm, bym = contact_coefficients(E, t + 0.5 * h)
         kx1, ky1, bx1, by1 = contact_coefficients(E, t + h)
+        # libm's sines and cosines at the step's start; the stages rotate them (_sincos_near)
+        b1, b2, b3 = absolute_angles(x)
+        sb1, cb1 = math.sin(b1), math.cos(b1)
+        sb2, cb2 = math.sin(b2), math.cos(b2)
+        sb3, cb3 = math.sin(b3), math.cos(b3)
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t - t0)
-        derivative_with(P, E, kx0, ky0, bx0, by0, x, u, xe, xed, k1)
+        derivative_with(P, E, kx0, ky0, bx0, by0, sb1, cb1, sb2, cb2, sb3, cb3, x, u, xe, xed, k1)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + 0.5 * h * k1[k]
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t + 0.5 * h - t0)
-        derivative_with(P, E, kxm, kym, bxm, bym, tmp, u, xe, xed, k2)
+        a1, a2, a3 = absolute_angles(tmp)
+        s1, c1 = _sincos_near(a1, b1, sb1, cb1)
+        s2, c2 = _sincos_near(a2, b2, sb2, cb2)
+        s3, c3 = _sincos_near(a3, b3, sb3, cb3)
+        derivative_with(P, E, kxm, kym, bxm, bym, s1, c1, s2, c2, s3, c3, tmp, u, xe, xed, k2)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + 0.5 * h * k2[k]
-        derivative_with(P, E, kxm, kym, bxm, bym, tmp, u, xe, xed, k3)
+        a1, a2, a3 = absolute_angles(tmp)
+        s1, c1 = _sincos_near(a1, b1, sb1, cb1)
+        s2, c2 = _sincos_near(a2, b2, sb2, cb2)
+        s3, c3 = _sincos_near(a3, b3, sb3, cb3)
+        derivative_with(P, E, kxm, kym, bxm, bym, s1, c1, s2, c2, s3, c3, tmp, u, xe, xed, k3)
         for k in range(STATE_SIZE):
             tmp[k] = x[k] + h * k3[k]
         for j in range(2):
             xe[j] = xe0[j] + xed[j] * (t + h - t0)
-        derivative_with(P, E, kx1, ky1, bx1, by1, tmp, u, xe, xed, k4)
+        a1, a2, a3 = absolute_angles(tmp)
+        s1, c1 = _sincos_near(a1, b1, sb1, cb1)
+        s2, c2 = _sincos_near(a2, b2, sb2, cb2)
+        s3, c3 = _sincos_near(a3, b3, sb3, cb3)
+        derivative_with(P, E, kx1, ky1, bx1, by1, s1, c1, s2, c2, s3, c3, tmp, u, xe, xed, k4)
         for k in range(STATE_SIZE):
             x[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
         status, where = check_state(P, x)
