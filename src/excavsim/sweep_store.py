@@ -98,6 +98,11 @@ class ChunkStore:
         self.parts = parts_dir(self.out)
         self.manifest = dict(manifest)
         self.complete_table: pa.Table | None = None  # set when ``out`` already holds this sweep
+        # the chunks already on disk (read once, on resume) and those written since, kept so the
+        # merge does not read them back
+        self._earlier: list[pa.Table] = []
+        self._written: list[pa.Table] = []
+        self._next_part = 0
         if self.out.exists() and self.out.is_dir():
             raise SweepError(
                 f"--out {self.out}: is a folder; give a file name like results.parquet"
@@ -112,6 +117,9 @@ class ChunkStore:
             return
         if self.parts.exists():
             self._check(self._read_manifest(), str(self.parts / "sweep.json"))
+            files = self._chunk_files()
+            self._earlier = [pq.read_table(f) for f in files]
+            self._next_part = 1 + max((int(f.stem.split("-")[1]) for f in files), default=-1)
         elif self.out.exists():
             try:
                 table = pq.read_table(self.out)
@@ -161,8 +169,8 @@ class ChunkStore:
         """Every row already written (in the chunks, or the complete table); None if none."""
         if self.complete_table is not None:
             return self.complete_table
-        files = self._chunk_files()
-        return concat(pq.read_table(f) for f in files) if files else None
+        tables = self._earlier + self._written
+        return concat(tables) if tables else None
 
     def finished_ids(self) -> set[int]:
         table = self.finished()
@@ -170,10 +178,11 @@ class ChunkStore:
 
     def write(self, rows: Sequence[Mapping[str, Any]]) -> Path:
         """Write one chunk of rows under the next free part number; returns its path."""
-        files = self._chunk_files()
-        number = 1 + max((int(f.stem.split("-")[1]) for f in files), default=-1)
-        path = self.parts / f"part-{number:05d}.parquet"
-        _write_atomic(rows_to_table(rows), path)
+        path = self.parts / f"part-{self._next_part:05d}.parquet"
+        table = rows_to_table(rows)
+        _write_atomic(table, path)
+        self._next_part += 1
+        self._written.append(table)
         return path
 
     def merge(self, units: Mapping[str, str]) -> pa.Table:
