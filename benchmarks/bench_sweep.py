@@ -5,6 +5,7 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
 ``results.parquet`` with its figure, as ``excavsim sweep`` does. Measured:
 
 * the sweep on every core (the default), start to finish (worker start-up, chunks, merge, figure);
+  every figure is the median of ``--repeats`` rounds (default 3), each round all three timings;
 * the sweep with one worker, in this process, on the first ``--baseline`` runs (default 100);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
   ``excavsim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
@@ -12,7 +13,7 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
 * for reference, the kernel alone (``_loop.run`` of one setup, median) and the validation of one
   variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s.
 
-Run: ``.venv/bin/python benchmarks/bench_sweep.py [--runs N] [--baseline M]``. Wall clock on a
+Run: ``.venv/bin/python benchmarks/bench_sweep.py [--runs N] [--baseline M] [--repeats K]``. Wall clock on a
 shared machine: the load average is recorded beside the figures.
 """
 
@@ -67,6 +68,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000)
     parser.add_argument("--baseline", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3, help="medians of this many rounds")
     args = parser.parse_args()
     base = load_scenario(SCENARIO)
     steps_per_run = round(base.timing.duration / base.timing.plant_step)
@@ -79,21 +81,27 @@ def main() -> None:
     template = plan.variants.template
     validate_s = _median_time(lambda: Scenario.from_dict(copy.deepcopy(template)), 10)
 
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "results.parquet"
+    sweep_times, serial_times, loop_times = [], [], []
+    for _ in range(args.repeats):  # interleaved, so a noisy spell of the machine hits all three
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "results.parquet"
+            start = time.perf_counter()
+            table = sweep(SCENARIO, random=SPECS, samples=args.runs, seed=SEED, out=out)
+            sweep_times.append(time.perf_counter() - start)
+            assert table.num_rows == args.runs and out.exists()
+            assert out.with_suffix(".png").exists()
+
         start = time.perf_counter()
-        table = sweep(SCENARIO, random=SPECS, samples=args.runs, seed=SEED, out=out)
-        sweep_s = time.perf_counter() - start
-        assert table.num_rows == args.runs and out.exists() and out.with_suffix(".png").exists()
+        serial = sweep(SCENARIO, random=SPECS, samples=n_base, seed=SEED, workers=1)
+        serial_times.append(time.perf_counter() - start)
+
+        start = time.perf_counter()
+        loop = one_by_one(base, plan, range(n_base))
+        loop_times.append(time.perf_counter() - start)
     statuses = table.column("status").to_pylist()
-
-    start = time.perf_counter()
-    serial = sweep(SCENARIO, random=SPECS, samples=n_base, seed=SEED, workers=1)
-    serial_s = time.perf_counter() - start
-
-    start = time.perf_counter()
-    loop = one_by_one(base, plan, range(n_base))
-    loop_s = time.perf_counter() - start
+    sweep_s = statistics.median(sweep_times)
+    serial_s = statistics.median(serial_times)
+    loop_s = statistics.median(loop_times)
     rows = table.slice(0, n_base).to_pylist()
     for row, m in zip(rows, loop, strict=True):  # the same runs
         assert row["contour_error_rms_mm"] == m["contour_error_rms_mm"]
@@ -110,7 +118,9 @@ def main() -> None:
         "load_average_after": [round(x, 2) for x in os.getloadavg()],
         "runs": args.runs,
         "complete": statuses.count("complete"),
+        "repeats": args.repeats,
         "sweep_s": sweep_s,
+        "sweep_s_all": [round(x, 3) for x in sweep_times],
         "sweep_runs_per_s": runs_per_s,
         "sweep_plant_steps_per_s": runs_per_s * steps_per_run,
         "serial_sweep_runs": n_base,

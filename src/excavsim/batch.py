@@ -55,7 +55,7 @@ __all__ = ["SweepError", "Progress", "sweep", "run_chunk", "figure_path"]
 #: ``progress(done, total)``: runs finished (including those found on resume) out of all runs.
 Progress = Callable[[int, int], None]
 
-_MAX_CHUNK = 25  # runs per chunk at most: ~1 s of work for a 10-s run, so little is lost on a stop
+_MAX_CHUNK = 50  # runs per chunk at most: ~1 s of work for a 10-s run, so little is lost on a stop
 _DROPPED = {"scenario", "complete", "stop"}  # metrics the leading columns already say
 
 
@@ -282,7 +282,8 @@ def sweep(
     resume : continue the sweep already under ``out`` (the same sweep, checked), skipping its runs
     progress : called as ``progress(done, total)`` after each chunk; an exception it raises stops
         the sweep (the chunks written so far stay)
-    chunk_size : runs per chunk (default: up to 25, at least 4 chunks per worker)
+    chunk_size : runs per chunk (default: up to 50, at least 4 chunks per worker, smaller toward
+        the end so the workers finish together)
     figure : write the summary figure beside ``out``
 
     Returns

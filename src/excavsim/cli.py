@@ -347,7 +347,7 @@ def sweep(
         int | None, typer.Option("--workers", help="Local worker processes \\[default: all cores].")
     ] = None,
     chunk_size: Annotated[
-        int | None, typer.Option("--chunk-size", help="Runs per chunk \\[default: up to 25].")
+        int | None, typer.Option("--chunk-size", help="Runs per chunk \\[default: up to 50].")
     ] = None,
     dask: Annotated[
         str | None,
