@@ -957,6 +957,7 @@ def test_path_stroke_outside_the_cylinder(data, monkeypatch):
     monkeypatch.setattr(scenario_module.linkage, "stroke", stroke)
     # the vectorised pre-check would pass the real geometry; send every point to the worded check
     monkeypatch.setattr(scenario_module, "_all_reachable", lambda *args: False)
+    monkeypatch.setattr(scenario_module, "_REACHABLE", set())  # nor the remembered passes
     assert error_of(data).endswith("needs bucket stroke 900.0 mm, outside [0, 875] mm")
 
 
@@ -1318,3 +1319,14 @@ def test_reach_samples_and_their_labels_line_up():
     # every sample lies on its segment, spaced at most _SAMPLE_SPACING apart
     seg = samples[3 : 3 + sum(lab.startswith("segment 1-2") for lab in labels)]
     assert np.all(np.diff(seg[:, 0]) <= scenario_module._SAMPLE_SPACING + 1e-15)
+
+
+def test_reach_check_remembers_only_passing_geometries(data):
+    Scenario.from_dict(copy.deepcopy(data), folder=FOLDER)  # passes, remembered
+    # the same path and geometry with a narrower boom range: checked again, and refused
+    data.setdefault("machine_overrides", {})["boom"] = {
+        "joint_max": {"value": 35.0, "unit": "deg", "source": "test"}
+    }
+    for _ in range(2):
+        with pytest.raises(ScenarioError, match="path.points"):
+            Scenario.from_dict(copy.deepcopy(data), folder=FOLDER)

@@ -959,8 +959,21 @@ def _check_reach(
             )
         )
     gamma = path.orientation
+    key = (
+        linkage.geometry_key(machine),
+        machine.joint_min.tobytes(),
+        machine.joint_max.tobytes(),
+        np.asarray(path.points, dtype=float).tobytes(),
+        float(gamma),
+        tuple(np.asarray(shift, dtype=float).tobytes() for shift, _ in shifts),
+    )
+    if key in _REACHABLE:  # this geometry reached this path before (a sweep over masses, gains)
+        return
     points = _samples(path.points)
     if all(_all_reachable(machine, points + shift, gamma) for shift, _ in shifts):
+        if len(_REACHABLE) >= 1024:
+            _REACHABLE.clear()
+        _REACHABLE.add(key)
         return  # the vectorised check passed; the loop below only words the first failure
     for shift, what in shifts:
         for point, label in zip(points, _sample_labels(path.points), strict=True):
@@ -972,6 +985,10 @@ def _check_reach(
                     f"the {what} at ({x:.3f}, {y:.3f}) m ({label}, bucket angle "
                     f"{math.degrees(gamma):g} deg) {problem}",
                 )
+
+
+#: (geometry, joint ranges, path, orientation, shifts) that passed _check_reach
+_REACHABLE: set[tuple] = set()
 
 
 def _all_reachable(machine: Machine, points: np.ndarray, gamma: float) -> bool:
