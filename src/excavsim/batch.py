@@ -33,10 +33,12 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import hashlib
+import importlib
 import math
 import multiprocessing
 import os
 import signal
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -340,6 +342,9 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
         if store is not None:
             store.start()
         executor = _executor(client, n_workers, len(todo), size)
+        if out is not None and figure and not isinstance(executor, _Serial):
+            # matplotlib's import (~0.3 s) while the workers run, not after the last run
+            threading.Thread(target=importlib.import_module, args=("excavsim.sweep_plots",)).start()
         args = (plan.variants, plan.seed)
         futures: list = []
         try:
