@@ -5,15 +5,20 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
 ``results.parquet`` with its figure, as ``excavsim sweep`` does. Measured:
 
 * the sweep on every core (the default), start to finish (worker start-up, chunks, merge, figure);
-  every figure is the median of ``--repeats`` rounds (default 3), each round all three timings;
+  and the same sweep without ``out`` (the table in memory, no file, no figure), which does what
+  the one-by-one loop below does and gives the like-for-like ratio; every figure is the median of
+  ``--repeats`` rounds (default 3), each round all four timings;
 * the sweep with one worker, in this process, on the first ``--baseline`` runs (default 100);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
   ``excavsim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
 * for reference, the kernel alone (``_loop.run`` of one setup, median) and the validation of one
-  variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s.
+  variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s; and the kernel's
+  speed with every core running one at once against alone (``core_efficiency``), which bounds
+  what any number of processes can gain on this machine.
 
-Run: ``.venv/bin/python benchmarks/bench_sweep.py [--runs N] [--baseline M] [--repeats K]``. Wall clock on a
+Run: ``.venv/bin/python benchmarks/bench_sweep.py [--runs N] [--baseline M] [--repeats K]``.
+Wall clock on a
 shared machine: the load average is recorded beside the figures.
 """
 
@@ -52,6 +57,24 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _kernel_seconds(n: int = 60) -> float:
+    """Median seconds of one ``_loop.run`` of paper-levelling in this process (after a warm-up)."""
+    setup = build(load_scenario(SCENARIO))
+    return _median_time(lambda: _loop.run(setup), n)
+
+
+def core_efficiency(cores: int) -> float:
+    """How much of a core each of ``cores`` kernels side by side gets: (time alone) / (time when
+    all run at once). 1.0 on truly separate cores; below it where they share one (SMT, a host)."""
+    import multiprocessing
+
+    alone = _kernel_seconds()
+    with multiprocessing.get_context("spawn").Pool(cores) as pool:
+        pool.map(_kernel_seconds, [5] * cores)  # start and warm every process first
+        together = pool.map(_kernel_seconds, [60] * cores)
+    return alone / statistics.mean(together)
+
+
 def one_by_one(base: Scenario, plan, ids) -> list[dict]:
     """The user's loop: with_value per key, simulate, run_metrics."""
     metrics = []
@@ -81,8 +104,12 @@ def main() -> None:
     template = plan.variants.template
     validate_s = _median_time(lambda: Scenario.from_dict(copy.deepcopy(template)), 10)
 
-    sweep_times, serial_times, loop_times = [], [], []
-    for _ in range(args.repeats):  # interleaved, so a noisy spell of the machine hits all three
+    sweep_times, memory_times, serial_times, loop_times = [], [], [], []
+    for _ in range(args.repeats):  # interleaved, so a noisy spell of the machine hits all four
+        start = time.perf_counter()
+        in_memory = sweep(SCENARIO, random=SPECS, samples=args.runs, seed=SEED)
+        memory_times.append(time.perf_counter() - start)
+
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "results.parquet"
             start = time.perf_counter()
@@ -99,6 +126,8 @@ def main() -> None:
         loop = one_by_one(base, plan, range(n_base))
         loop_times.append(time.perf_counter() - start)
     statuses = table.column("status").to_pylist()
+    assert in_memory.equals(table)
+    memory_s = statistics.median(memory_times)
     sweep_s = statistics.median(sweep_times)
     serial_s = statistics.median(serial_times)
     loop_s = statistics.median(loop_times)
@@ -108,6 +137,7 @@ def main() -> None:
         assert row["tracking_error_rms_mm.norm"] == m["tracking_error_rms_mm"]["norm"]
     assert serial.equals(table.slice(0, n_base))
 
+    efficiency = core_efficiency(default_workers())
     runs_per_s = args.runs / sweep_s
     loop_runs_per_s = n_base / loop_s
     report = {
@@ -128,7 +158,13 @@ def main() -> None:
         "one_by_one_runs": n_base,
         "one_by_one_runs_per_s": loop_runs_per_s,
         "one_by_one_1000_runs_s_scaled": 1000 / loop_runs_per_s,
-        "speedup_over_one_by_one": runs_per_s / loop_runs_per_s,
+        "sweep_in_memory_s": memory_s,
+        "sweep_in_memory_runs_per_s": args.runs / memory_s,
+        # like for like: the loop keeps its rows in memory too, writes no file and draws no figure
+        "speedup_over_one_by_one": args.runs / memory_s / loop_runs_per_s,
+        "speedup_with_files_over_one_by_one": runs_per_s / loop_runs_per_s,
+        # the like-for-like ratio cannot beat cores x this x (loop's / sweep's time a run)
+        "kernel_core_efficiency_all_cores_busy": efficiency,
         "kernel_s": kernel_s,
         "validate_variant_s": validate_s,
         "bound_runs_per_s_all_cores": default_workers() / (kernel_s + validate_s),
