@@ -7,8 +7,8 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
 * the sweep on every core (the default), start to finish (worker start-up, chunks, merge, figure);
   and the same sweep without ``out`` (the table in memory, no file, no figure), which does what
   the one-by-one loop below does and gives the like-for-like ratio; every figure is the median of
-  ``--repeats`` rounds (default 3), each round all four timings;
-* the sweep with one worker, in this process, on the first ``--baseline`` runs (default 100);
+  ``--repeats`` rounds (default 5), each round all four timings;
+* the sweep with one worker, in this process, on the first ``--baseline`` runs (default 200);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
   ``excavsim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
@@ -90,8 +90,8 @@ def one_by_one(base: Scenario, plan, ids) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=1000)
-    parser.add_argument("--baseline", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=3, help="medians of this many rounds")
+    parser.add_argument("--baseline", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=5, help="medians of this many rounds")
     args = parser.parse_args()
     base = load_scenario(SCENARIO)
     steps_per_run = round(base.timing.duration / base.timing.plant_step)

@@ -24,9 +24,9 @@ scheduler address). With ``out`` every finished chunk is written at once (:mod:`
 so an interrupted sweep keeps its chunks and ``resume=True`` runs only the missing ones; the merged
 table and its summary figure (:mod:`excavsim.sweep_plots`) are written beside each other.
 
-Why processes and not threads: the kernel releases the GIL, but validating a variant (the reach
-check of every path sample, the machine's stroke check) is ~23 ms of Python per run, as long as
-a 10-s run of the kernel, so threads would serialise on it.
+Why processes and not threads: the kernel releases the GIL, but each run also has ~4 ms of Python
+(its variant, setup, signals and metrics) beside ~12.5 ms in the kernel; threads measured no
+faster than processes on 2 cores and would stop scaling on more (docs/parts/sweeps.md).
 """
 
 from __future__ import annotations
