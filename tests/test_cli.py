@@ -54,7 +54,12 @@ def test_run_writes_signals_and_metrics(capsys, tmp_path):
     out_dir = tmp_path / "run"
     code, out, err = invoke(capsys, "run", "step-arm", "--out", str(out_dir))
     assert code == 0, err
-    assert sorted(p.name for p in out_dir.iterdir()) == ["metrics.json", "signals.csv"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [
+        "metrics.json",
+        "overview.png",
+        "signals.csv",
+    ]
+    assert (out_dir / "overview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     m = json.loads((out_dir / "metrics.json").read_text())
     assert m["complete"] is True and m["joint"] == "arm"
     assert 0.0 < m["settling_time_2pct_s"] < 2.5
@@ -65,10 +70,12 @@ def test_run_writes_signals_and_metrics(capsys, tmp_path):
 
 def test_run_parquet(capsys, tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
-    code, _, err = invoke(capsys, "run", "step-boom", "-o", str(tmp_path), "--format", "parquet")
+    args = ("run", "step-boom", "-o", str(tmp_path), "--format", "parquet", "--no-figure")
+    code, _, err = invoke(capsys, *args)
     assert code == 0, err
     table = pq.read_table(tmp_path / "signals.parquet")
     assert "stroke_boom" in table.column_names
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json", "signals.parquet"]
 
 
 @pytest.mark.parametrize(
@@ -138,6 +145,7 @@ def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypa
     assert "simulation stopped at t = 1.0000 s: pressure above relief" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "metrics.stopped.json",
+        "overview.stopped.png",
         "signals.stopped.csv",
     ]
     m = json.loads((tmp_path / "metrics.stopped.json").read_text())

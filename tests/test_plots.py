@@ -223,3 +223,59 @@ def test_save_leaves_nothing_when_writing_fails(tmp_path):
     with pytest.raises(ValueError):
         plots.save(fig, tmp_path / "fig11.notaformat")
     assert list(tmp_path.iterdir()) == []
+
+
+def _overview_titles(fig):
+    return [ax.get_title() for ax in fig.axes]
+
+
+def test_overview_of_a_levelling_run():
+    fig = plots.overview(levelling())
+    axes = fig.axes
+    assert len(axes) == 6
+    path = axes[0]
+    assert path.get_title() == "tip path" and path.get_aspect() == 1.0
+    assert legend_texts(path)[:2] == ["reference X_r", "tip X"]
+    assert axes[1].get_title().startswith("RMS on [1, 8.5] s:")
+    # the record has no pressures or commands: those panels say so instead of drawing nothing
+    texts = [t.get_text() for ax in axes for t in ax.texts]
+    assert "no chamber pressure in this record" in texts
+    assert "no valve command in this record" in texts
+    for ax in axes:
+        if ax.get_lines():
+            assert has_units(ax.get_ylabel()), ax.get_title()
+    force = axes[2]
+    labels = legend_texts(force)
+    assert "F_e,y reference model" in labels and "F_d,x" in labels
+
+
+def test_overview_of_a_real_stroke_step_run():
+    import excavsim
+
+    result = excavsim.simulate(excavsim.load_scenario("step-arm"))
+    fig = plots.overview(result)
+    titles = _overview_titles(fig)
+    assert titles == [
+        "stepped stroke",
+        "",
+        "",
+        "strokes",
+        "chamber pressures",
+        "valve commands",
+    ]
+    stepped = fig.axes[0]
+    assert legend_texts(stepped) == ["arm reference", "arm"]
+    # the stroke change ends at the 20-mm step
+    arm = stepped.get_lines()[1].get_ydata()
+    assert arm[-1] == pytest.approx(20.0, abs=0.5)
+    assert "no contact force (free space) in this record" in [
+        t.get_text() for t in fig.axes[2].texts
+    ]
+    assert len(fig.axes[4].get_lines()) == 6  # head and rod of three cylinders
+    assert "complete" in fig._suptitle.get_text()
+
+
+def test_overview_marks_a_stopped_run():
+    fig = plots.overview(step(stop_at=1.5))
+    assert "STOPPED" in fig._suptitle.get_text()
+    assert any("run stopped" in legend_texts(ax) for ax in fig.axes if ax.get_legend())

@@ -231,8 +231,12 @@ def run(
     fmt: Annotated[
         OutputFormat, typer.Option("--format", "-f", help="Format of the signals file.")
     ] = OutputFormat.CSV,
+    figure: Annotated[
+        bool,
+        typer.Option("--figure/--no-figure", help="Also draw overview.png: the run at a glance."),
+    ] = True,
 ) -> None:
-    """Run one scenario; write its signals and metrics.json; print the key metrics."""
+    """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
     from excavsim.closed_loop import simulate
     from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
     from excavsim.scenario import load_scenario
@@ -265,6 +269,11 @@ def run(
         result.to_parquet(signals)
     metrics_path = out_dir / f"metrics{suffix}.json"
     _write_json(metrics_path, jsonable(m))
+    written = [signals, metrics_path]
+    if figure:
+        from excavsim import plots
+
+        written.append(plots.save(plots.overview(result), out_dir / f"overview{suffix}.png"))
     table = Table(title=f"{sc.name}" + ("" if result.ok else " (STOPPED)"))
     table.add_column("metric")
     table.add_column("value")
@@ -272,7 +281,7 @@ def run(
         table.add_row(Text(name), Text(value))
     console = _stdout()
     console.print(table)
-    console.print(Text(f"wrote {signals} and {metrics_path}"))
+    console.print(Text(f"wrote {', '.join(str(p) for p in written)}"))
     if result.stop is not None:
         _error(result.stop.message)
         raise typer.Exit(EXIT_STOPPED)

@@ -1,4 +1,5 @@
-"""The paper's figures (Figs. 5-12) drawn from simulation Results, kept apart from simulation.
+"""The paper's figures (Figs. 5-12), and one run at a glance (:func:`overview`, the figure of
+``excavsim run``), drawn from simulation Results, kept apart from simulation.
 
 Every function takes :class:`~excavsim.result.Result` objects and returns a matplotlib
 :class:`~matplotlib.figure.Figure`; nothing here runs a simulation or touches pyplot's global state
@@ -439,3 +440,166 @@ def fig11(npi: Result, pi: Result) -> Figure:
 def fig12(npi: Result, pi: Result) -> Figure:
     """Fig. 12: boom cylinder stroke step, nonlinear PI vs linear PI."""
     return stroke_step(npi, pi, "boom", title="Fig. 12 - Boom cylinder stroke tracking, NPI vs PI")
+
+
+# --- one run at a glance (excavsim run) -----------------------------------------------------------
+
+_JOINT_COLORS = {"boom": "tab:blue", "arm": "tab:orange", "bucket": "tab:green"}
+_MPA = 1e-6  # Pa -> MPa
+
+
+def overview(result: Result) -> Figure:
+    """One run at a glance (the figure ``excavsim run`` writes): six panels.
+
+    Top: for a levelling task the tip's path in the x-y plane against the reference (and the
+    environment surface), and the contour error [mm] over time; for a stroke step the stepped
+    joint's stroke and its error. Middle: the contact forces against F_d (in the paper
+    architecture also the reference model's, the judged one), and every stroke as the change from
+    its initial value [mm] against its reference. Bottom: the chamber pressures [MPa] and the valve
+    commands [V]. A panel whose signals the record lacks says so. A stopped run is marked.
+    """
+    fig = Figure(figsize=(11.0, 9.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(3, 2, squeeze=False)
+    t = result.t
+    has = result.signals.__contains__
+    if has("contour_error"):
+        _path_panel(axes[0, 0], result)
+        ax = axes[0, 1]
+        ax.plot(t, result["contour_error"] * _MM, color=_WITH_COLOR, label="contour error")
+        ax.set_ylabel("contour error [mm]")
+        window = _window_or_none(result, TRACKING_WINDOW)
+        if window is not None:
+            _shade(ax, window)
+            rms = metrics.rms(t, result["contour_error"], window) * _MM
+            ax.set_title(
+                f"RMS on [{window[0]:g}, {window[1]:g}] s: {_fmt(rms)} mm", fontsize="small"
+            )
+            _fit_to_window(ax, [(t, result["contour_error"] * _MM)], window)
+    else:
+        _step_panels(axes[0, 0], axes[0, 1], result)
+    _force_panel(axes[1, 0], result)
+    _strokes_panel(axes[1, 1], result)
+    _pressure_panel(axes[2, 0], result)
+    _command_panel(axes[2, 1], result)
+    for ax in (axes[0, 1], *axes[1:, :].ravel()):
+        ax.set_xlabel("time [s]")
+        _mark_stop(ax, result)
+    if not has("contour_error"):
+        axes[0, 0].set_xlabel("time [s]")
+        _mark_stop(axes[0, 0], result)
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize="x-small")
+    status = "complete" if result.stop is None else f"STOPPED: {result.stop.message}"
+    fig.suptitle(f"{_scenario(result)} ({_architecture(result)} architecture): {status}", wrap=True)
+    return fig
+
+
+def _missing(ax: Axes, what: str) -> None:
+    ax.text(0.5, 0.5, f"no {what} in this record", ha="center", va="center", transform=ax.transAxes)
+
+
+def _path_panel(ax: Axes, result: Result) -> None:
+    ax.plot(result["ref_x"], result["ref_y"], label="reference X_r", **_REFERENCE_STYLE)
+    ax.plot(result["tip_x"], result["tip_y"], color=_WITH_COLOR, label="tip X")
+    if "env_x" in result.signals:
+        ax.plot(
+            result["env_x"], result["env_y"], color="0.5", linewidth=0.8, label="environment X_e"
+        )
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("tip path", fontsize="small")
+
+
+def _step_panels(ax_stroke: Axes, ax_error: Axes, result: Result) -> None:
+    t = result.t
+    moved = [
+        j
+        for j in _JOINT_COLORS
+        if f"stroke_ref_{j}" in result.signals and np.ptp(result[f"stroke_ref_{j}"]) > 0.0
+    ]
+    if not moved:
+        _missing(ax_stroke, "stroke step")
+        _missing(ax_error, "stroke step")
+        return
+    for j in moved:
+        ref, stroke = result[f"stroke_ref_{j}"], result[f"stroke_{j}"]
+        color = _JOINT_COLORS[j]
+        ax_stroke.plot(t, (ref - ref[0]) * _MM, color=color, linestyle="--", label=f"{j} reference")
+        ax_stroke.plot(t, (stroke - stroke[0]) * _MM, color=color, label=j)
+        ax_error.plot(t, (ref - stroke) * _MM, color=color, label=f"{j}: reference - stroke")
+    ax_stroke.set_ylabel("stroke change [mm]")
+    ax_stroke.set_title("stepped stroke", fontsize="small")
+    ax_error.set_ylabel("stroke error [mm]")
+
+
+def _force_panel(ax: Axes, result: Result) -> None:
+    names = [f"{kind}_{axis}" for kind in ("force", "desired_force") for axis in "xy"]
+    if all(n not in result.signals or not np.any(result[n]) for n in names):
+        _missing(ax, "contact force (free space)")
+        return
+    drawn = False
+    for axis, color in (("x", _WITH_COLOR), ("y", _WITHOUT_COLOR)):
+        if f"force_{axis}" not in result.signals:
+            continue
+        drawn = True
+        t = result.t
+        ax.plot(t, result[f"force_{axis}"], color=color, label=f"F_e,{axis} machine")
+        model = result.signals.get(f"model_force_{axis}")
+        if model is not None and np.any(np.isfinite(model)):
+            ax.plot(t, model, color=color, linestyle="-.", label=f"F_e,{axis} reference model")
+        desired = result.signals.get(f"desired_force_{axis}")
+        if desired is not None:
+            ax.plot(t, desired, color=color, linestyle="--", linewidth=1.0, label=f"F_d,{axis}")
+    if not drawn:
+        _missing(ax, "contact force")
+        return
+    ax.set_ylabel("force [N]")
+    ax.set_title("contact force", fontsize="small")
+    window = _window_or_none(result, FORCE_WINDOW) if "contour_error" in result.signals else None
+    if window is not None:
+        _shade(ax, window, label=None)
+        _fit_to_window(
+            ax, [(line.get_xdata(), line.get_ydata()) for line in ax.get_lines()], window
+        )
+
+
+def _per_joint_panel(ax: Axes, result: Result, signal: str, what: str, draw, ylabel: str) -> None:
+    """``draw(joint, color)`` for every joint whose ``<signal>_<joint>`` the record has."""
+    joints = [j for j in _JOINT_COLORS if f"{signal}_{j}" in result.signals]
+    if not joints:
+        _missing(ax, what)
+        return
+    for j in joints:
+        draw(j, _JOINT_COLORS[j])
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{what}s", fontsize="small")
+
+
+def _strokes_panel(ax: Axes, result: Result) -> None:
+    def draw(j, color):
+        stroke = result[f"stroke_{j}"]
+        ax.plot(result.t, (stroke - stroke[0]) * _MM, color=color, label=j)
+        ref = result.signals.get(f"stroke_ref_{j}")
+        if ref is not None:
+            ax.plot(result.t, (ref - stroke[0]) * _MM, color=color, linestyle="--", linewidth=1.0)
+
+    _per_joint_panel(ax, result, "stroke", "stroke", draw, "stroke change [mm] (dashed: reference)")
+
+
+def _pressure_panel(ax: Axes, result: Result) -> None:
+    def draw(j, color):
+        ax.plot(result.t, result[f"p_head_{j}"] * _MPA, color=color, label=f"{j} head")
+        ax.plot(result.t, result[f"p_rod_{j}"] * _MPA, color=color, linestyle=":", label=f"{j} rod")
+
+    _per_joint_panel(ax, result, "p_head", "chamber pressure", draw, "pressure [MPa]")
+
+
+def _command_panel(ax: Axes, result: Result) -> None:
+    def draw(j, color):
+        ax.plot(result.t, result[f"u_{j}"], color=color, label=j)
+
+    _per_joint_panel(ax, result, "u", "valve command", draw, "valve command [V]")
