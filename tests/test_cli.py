@@ -68,6 +68,15 @@ def test_run_writes_signals_and_metrics(capsys, tmp_path):
     assert "settling" in out
 
 
+def test_run_set_changes_values_and_records_them(capsys, tmp_path):
+    args = ["run", "step-arm", "--no-figure", "--set", "stroke_step.size=10"]
+    code, _, err = invoke(capsys, *args, "--set", "machine.arm.mass=+10%", "-o", str(tmp_path))
+    assert code == 0, err
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["step_mm"] == pytest.approx(10.0)
+    assert m["settings"] == ["stroke_step.size=10", "machine.arm.mass=+10%"]
+
+
 def test_run_parquet(capsys, tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     args = ("run", "step-boom", "-o", str(tmp_path), "--format", "parquet", "--no-figure")
@@ -84,6 +93,10 @@ def test_run_parquet(capsys, tmp_path):
         ["run", "no-such-scenario", "--out", "{out}"],
         ["run", "step-arm", "--format", "xml", "--out", "{out}"],
         ["run", "step-arm", "--no-such-option", "--out", "{out}"],
+        ["run", "step-arm", "--set", "nosuch.key=1", "--out", "{out}"],
+        ["run", "step-arm", "--set", "timing.duration=1:2:3", "--out", "{out}"],
+        ["run", "step-arm", "--set", "stroke_step.size", "--out", "{out}"],
+        ["run", "step-arm", "--set", "stroke_step.size=-900", "--out", "{out}"],
         ["reproduce", "--quick", "--out", "{out}", "--no-such-option"],
         ["no-such-command"],
         ["run"],

@@ -353,3 +353,15 @@ def test_the_worked_example_of_the_docs():
     assert {r["status"] for r in unstable} == {"stopped"}
     assert {r["stop_cause"] for r in unstable} == {"commanded tip pose out of reach"}
     assert all(3.5 < r["stop_time_s"] < 5.0 for r in rows if r[eta] == 0.2)
+
+
+def test_with_settings_is_a_one_run_grid():
+    from excavsim.variation import with_settings
+
+    base = load_scenario("step-arm")
+    assert with_settings(base, []) is base
+    changed = with_settings(base, ["stroke_step.size=10", "machine.arm.mass=+10%"])
+    assert changed.stroke_step.size == pytest.approx(0.010)
+    assert changed.machine.link_mass[1] == pytest.approx(1.1 * base.machine.link_mass[1])
+    with pytest.raises(SweepError, match="give one value"):
+        with_settings(base, ["stroke_step.size=10,20"])

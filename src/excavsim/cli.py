@@ -235,15 +235,24 @@ def run(
         bool,
         typer.Option("--figure/--no-figure", help="Also draw overview.png: the run at a glance."),
     ] = True,
+    settings: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Change one value of the scenario, KEY=VALUE (KEY as for sweep --vary, VALUE in "
+            "the file's unit or in %); repeat for more.",
+        ),
+    ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
     from excavsim.closed_loop import simulate
     from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
     from excavsim.scenario import load_scenario
+    from excavsim.variation import with_settings
 
     try:
         with _bad_input():
-            sc = load_scenario(scenario)
+            sc = with_settings(load_scenario(scenario), settings or [])
         out_dir = out if out is not None else Path("out") / sc.name
         _check_out_dir(out_dir)
         backend = default_backend()
@@ -255,6 +264,7 @@ def run(
     windows = windows_for(sc)
     m = run_metrics(result, windows)
     m["backend"] = backend.value
+    m["settings"] = list(settings or [])
     m["windows_s"] = {
         "tracking": list(windows.tracking),
         "force": list(windows.force),

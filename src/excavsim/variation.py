@@ -441,6 +441,25 @@ def make_plan(
     return Plan(variants, values, samples, seed if random else None)
 
 
+def with_settings(scenario: Scenario, settings: Sequence[str], option: str = "--set") -> Scenario:
+    """``scenario`` with each ``KEY=VALUE`` of ``settings`` applied, validated like a file.
+
+    KEY is a sweep KEY (dotted, ``[i]`` for an element, ``machine.*`` for the machine file) and
+    VALUE one value as a grid lists it: a number in the file's unit, ``+10%`` relative to the
+    file's value, ``true``/``false`` or a text. It is a one-run grid, so the rules and the one-line
+    errors (:class:`SweepError`, :class:`ScenarioError`) are the sweep's.
+    """
+    axes = []
+    for text in settings:
+        axis = parse_grid(text, option)
+        if ":" in axis.spec.split("=", 1)[1] or len(axis.values) != 1:
+            raise SweepError(f"{option} {text}: give one value, KEY=VALUE (a range is for sweeps)")
+        axes.append(axis)
+    if not axes:
+        return scenario
+    return make_plan(scenario, vary=axes).variant(0)
+
+
 def parse_axes(specs: Sequence[str] | Mapping[str, Any] | None, kind: str) -> tuple[Axis, ...]:
     """Axes from spec texts (``["KEY=LO:HI:N", ...]``) or a mapping ``{KEY: "LO:HI:N"}``.
 
