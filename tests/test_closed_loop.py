@@ -3,6 +3,8 @@ unit, and stops with a reason when it leaves the valid range."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -87,7 +89,30 @@ def test_exports_round_trip(tmp_path):
     table = pq.read_table(result.to_parquet(tmp_path / "run.parquet"))
     assert np.allclose(table.column("stroke_boom").to_numpy(), result["stroke_boom"])
     assert table.schema.field("p_head_boom").metadata[b"unit"] == b"Pa"
+    from scipy.io import loadmat
+
+    mat = loadmat(result.to_mat(tmp_path / "run.mat"), squeeze_me=True, struct_as_record=False)
+    np.testing.assert_array_equal(mat["t"], result.t)
+    for name in result.signals:  # every signal, bit for bit, with its unit
+        np.testing.assert_array_equal(getattr(mat["signals"], name), result[name])
+        assert getattr(mat["units"], name) == result.units[name]
+    assert mat["meta"].scenario == "step-boom"
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_an_export_that_fails_leaves_no_file(tmp_path, monkeypatch):
+    import scipy.io
+
+    result = simulate(_short("step-boom", 0.6), Backend.COMPILED)
+
+    def broken(path, *args, **kwargs):
+        Path(path).write_bytes(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(scipy.io, "savemat", broken)
+    with pytest.raises(OSError, match="disk full"):
+        result.to_mat(tmp_path / "run.mat")
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_unstable_force_loop_stops_with_a_reason():

@@ -62,6 +62,7 @@ EXIT_BAD_INPUT = 2
 class OutputFormat(enum.Enum):
     CSV = "csv"
     PARQUET = "parquet"
+    MAT = "mat"
 
 
 class BadInput(Exception):
@@ -273,10 +274,11 @@ def run(
     suffix = "" if result.ok else ".stopped"
     out_dir.mkdir(parents=True, exist_ok=True)
     signals = out_dir / f"signals{suffix}.{fmt.value}"
-    if fmt is OutputFormat.CSV:
-        result.to_csv(signals)
-    else:
-        result.to_parquet(signals)
+    {
+        OutputFormat.CSV: result.to_csv,
+        OutputFormat.PARQUET: result.to_parquet,
+        OutputFormat.MAT: result.to_mat,
+    }[fmt](signals)
     metrics_path = out_dir / f"metrics{suffix}.json"
     _write_json(metrics_path, jsonable(m))
     written = [signals, metrics_path]

@@ -1,7 +1,7 @@
 """Simulation results: time, named signals with units, and why a run stopped early.
 
 Modelled on python-control's ``TimeResponseData``: one object, signals by name, units alongside,
-exported to plain formats (CSV, Parquet) that other tools read. Files are written to a temporary
+exported to plain formats that other tools read (CSV, Parquet, MATLAB's .mat). Files are written to a temporary
 name first and renamed, so an interrupted export leaves no half-written file.
 """
 
@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import enum
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,30 +90,67 @@ class Result:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write all signals as CSV; the header is ``name [unit]``."""
-        path = Path(path)
         names, cols = self._columns()
         units = {"t": "s", **self.units}
-        tmp = path.with_name(path.name + ".part")
-        with open(tmp, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow([f"{n} [{units[n]}]" for n in names])
-            w.writerows(np.column_stack(cols).tolist())
-        os.replace(tmp, path)
-        return path
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow([f"{n} [{units[n]}]" for n in names])
+                w.writerows(np.column_stack(cols).tolist())
+
+        return _write_atomic(path, write)
 
     def to_parquet(self, path: str | Path) -> Path:
         """Write all signals as a Parquet table; units go into the column metadata."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        path = Path(path)
         names, cols = self._columns()
         units = {"t": "s", **self.units}
         fields = [pa.field(n, pa.float64(), metadata={"unit": units[n]}) for n in names]
         table = pa.Table.from_arrays(
             [pa.array(np.asarray(c, dtype=float)) for c in cols], schema=pa.schema(fields)
         )
-        tmp = path.with_name(path.name + ".part")
-        pq.write_table(table, tmp)
+        return _write_atomic(path, lambda tmp: pq.write_table(table, tmp))
+
+    def to_mat(self, path: str | Path) -> Path:
+        """Write all signals as a MATLAB .mat file (v5, ``load('signals.mat')`` in MATLAB/Octave).
+
+        Variables: ``t`` (N x 1) [s]; ``signals``, a struct of N x 1 columns by signal name
+        (``plot(t, signals.tip_x)``); ``units``, a struct of unit texts by the same names;
+        ``stop``, the stop message ('' for a complete run); ``meta``, the run's texts and numbers.
+        """
+        from scipy.io import savemat
+
+        content = {
+            "t": np.asarray(self.t, dtype=float),
+            "signals": {n: np.asarray(v, dtype=float) for n, v in self.signals.items()},
+            "units": {n: str(u) for n, u in self.units.items()},
+            "stop": "" if self.stop is None else self.stop.message,
+            "meta": {k: v for k, v in self.meta.items() if isinstance(v, str | int | float | bool)},
+        }
+        for name in content["signals"]:
+            if not _MATLAB_NAME.fullmatch(name):
+                raise ValueError(f"signal {name!r}: not a MATLAB field name")
+        return _write_atomic(
+            path,
+            lambda tmp: savemat(
+                tmp, content, appendmat=False, oned_as="column", long_field_names=True
+            ),
+        )
+
+
+_MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}")
+
+
+def _write_atomic(path: str | Path, write) -> Path:
+    """``write(tmp)`` to a temporary name beside ``path``, then rename; no half-written file."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    try:
+        write(tmp)
         os.replace(tmp, path)
-        return path
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
