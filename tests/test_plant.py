@@ -250,13 +250,27 @@ def test_compiled_outputs_equal_the_model_functions(machine):
         )
 
 
-def test_core_derivative_with_contact_equals_reference(machine):
+@pytest.mark.parametrize(
+    "kind", ["paper", "every coefficient varies, damping at its own frequency", "damping only"]
+)
+def test_core_derivative_with_contact_equals_reference(machine, kind):
     from excavsim.model.environment import Sinusoid, SpringDamper
 
+    # the paper's: y stiffness and damping vary at one frequency (the core shares their sine)
     contact = SpringDamper(
         (Sinusoid(1000.0, 0.0, 0.0), Sinusoid(1000.0, 1000.0, math.pi / 6)),
         (Sinusoid(100.0, 0.0, 0.0), Sinusoid(100.0, 100.0, math.pi / 6)),
     )
+    if kind.startswith("every"):
+        contact = SpringDamper(
+            (Sinusoid(900.0, 300.0, 1.3), Sinusoid(1000.0, 800.0, math.pi / 6)),
+            (Sinusoid(80.0, 30.0, 2.9), Sinusoid(100.0, 60.0, 0.7)),
+        )
+    elif kind == "damping only":
+        contact = SpringDamper(
+            (Sinusoid(900.0, 0.0, 1.3), Sinusoid(1000.0, 0.0, math.pi / 6)),
+            (Sinusoid(80.0, 30.0, 2.9), Sinusoid(100.0, 60.0, math.pi / 6)),
+        )
     rng = np.random.default_rng(11)
     P = plant.compiled_params(machine)
     E = plant.contact_params(contact)
