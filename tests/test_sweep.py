@@ -298,6 +298,20 @@ def test_cli_sweep_writes_the_table_and_its_figure(capsys, tmp_path, scenario_fi
     assert code == 0 and "0 simulated now" in stdout
 
 
+def test_cli_sweep_set_applies_to_every_run(capsys, tmp_path, scenario_file):
+    out = tmp_path / "results.parquet"
+    args = ["sweep", str(scenario_file), "--vary", f"{GAIN}=120,200", "--workers", "1"]
+    code, _, err = invoke(capsys, *args, "--set", f"{MASS}=+10%", "--out", str(out))
+    assert code == 0, err
+    plain = tmp_path / "plain.parquet"
+    code, _, err = invoke(capsys, *args, "--out", str(plain))
+    assert code == 0, err
+    heavier, nominal = pq.read_table(out), pq.read_table(plain)
+    assert heavier.column(GAIN).to_pylist() == nominal.column(GAIN).to_pylist() == [120.0, 200.0]
+    changed = heavier.column("contour_error_rms_mm").to_pylist()
+    assert changed != nominal.column("contour_error_rms_mm").to_pylist()
+
+
 @pytest.mark.parametrize(
     ("options", "needle"),
     [
@@ -312,6 +326,7 @@ def test_cli_sweep_writes_the_table_and_its_figure(capsys, tmp_path, scenario_fi
         (["--vary", f"{GAIN}=1:2:2", "--random", f"{GAIN}=1:2", "--samples", "2"], "not both"),
         (["--samples", "3"], "nothing to vary"),
         (["--vary", f"{GAIN}=1:2:2", "--workers", "0"], "--workers 0"),
+        (["--vary", f"{GAIN}=1:2:2", "--set", "timing.nope=1"], "timing.nope: unknown key"),
     ],
 )
 def test_cli_sweep_bad_input_is_one_line_and_exit_2(

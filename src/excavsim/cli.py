@@ -374,19 +374,28 @@ def sweep(
         str | None,
         typer.Option("--dask", help="Run the chunks on the Dask scheduler at ADDRESS instead."),
     ] = None,
+    settings: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            help="Change one value of the scenario for every run, KEY=VALUE (as for run --set); "
+            "a --vary or --random of the same KEY then varies around it.",
+        ),
+    ] = None,
 ) -> None:
     """Run a grid or random samples of a scenario in parallel; one table row per run."""
     import time
 
     from excavsim import batch as sw
     from excavsim.scenario import load_scenario
+    from excavsim.variation import with_settings
 
     state: dict = {}
     client = None
     target = out
     try:
         with _bad_input():
-            sc = load_scenario(scenario)
+            sc = with_settings(load_scenario(scenario), settings or [])
         target = out if out is not None else Path("out") / f"{sc.name}-sweep" / "results.parquet"
         bar = Progress(
             TextColumn("{task.description}"),
