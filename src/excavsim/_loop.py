@@ -134,7 +134,7 @@ def initial_memory(state: cascade.CascadeState) -> np.ndarray:
 
 
 # no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model._core)
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
 # ----------------------------------------------------------------------------- kinematics

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,12 +23,15 @@ from excavsim.model.plant import Backend
 from excavsim.open_loop import substeps
 from excavsim.result import Result
 
+if TYPE_CHECKING:  # the scenario module imports this one's users; a type only
+    from excavsim.scenario import Scenario
+
 
 @dataclass(frozen=True, eq=False)
 class Setup:
     """Everything a run needs, derived from a scenario once (SI)."""
 
-    scenario: object
+    scenario: Scenario
     params: cascade.CascadeParams
     t: np.ndarray  # (N,) tick times [s]
     n_sub: int
@@ -83,7 +87,7 @@ def build(scenario) -> Setup:
     x0 = plant.holding_state(m, q0)
     u0 = plant.holding_command(m, x0)
     sv = ctrl.servo
-    leak = math.inf if sv.kind is ServoKind.PI else sv.leak_constant
+    leak = np.full(3, math.inf) if sv.kind is ServoKind.PI else sv.leak_constant
     servo_params = servo.StrokeServoParams(
         sv.proportional_gain, sv.integral_gain, sv.feedforward_gain, leak, delta, m.max_command
     )
@@ -296,6 +300,7 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
         units[f"desired_force_{axis}"] = "N"
     if setup.params.cartesian:
         path = setup.scenario.path_object()
+        assert path is not None  # a Cartesian task has a path
         tip = np.column_stack([signals["tip_x"], signals["tip_y"]])
         signals["contour_error"] = np.asarray(path.contour_error(tip), dtype=float).reshape(-1)
         units["contour_error"] = "m"

@@ -313,7 +313,7 @@ class Machine:
         The copy is validated like a loaded machine (shapes, signs, the cross-field rules and the
         stroke check); an invalid combination raises :class:`MachineError`.
         """
-        arrays = {
+        arrays: dict[str, Any] = {
             k: _vec(v) if isinstance(v, (list, tuple, np.ndarray)) else v
             for k, v in changes.items()
         }

@@ -23,7 +23,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -44,7 +44,7 @@ _MM = 1e3  # m -> mm
 _KN_THRESHOLD = 1e3  # [N]: forces this large are drawn in kN
 _SIZE = (8.0, 4.8)
 _SIZE_TWO_PANELS = (8.0, 6.4)
-_REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+_REFERENCE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 _WITH_COLOR = "tab:blue"
 _WITHOUT_COLOR = "tab:orange"
 _SECOND_COLOR = "tab:red"
@@ -144,7 +144,7 @@ def _fit_to_window(ax: Axes, curves, window, margin: float = 0.15) -> None:
 # --- Figs. 5 and 6: force tracking ------------------------------------------------------------
 
 
-def _force_traces(result: Result, axis: str) -> list[tuple[str, np.ndarray, dict]]:
+def _force_traces(result: Result, axis: str) -> list[tuple[str, np.ndarray, dict[str, Any]]]:
     """The force signals to draw for one axis, labelled by where they act."""
     machine = result[f"force_{axis}"]
     if _architecture(result) == "paper" and f"model_force_{axis}" in result.signals:

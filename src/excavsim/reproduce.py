@@ -34,6 +34,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -363,7 +364,7 @@ def levelling_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
 def stepped_joint(result: Result) -> str:
     """The cylinder whose stroke reference steps."""
     spans = {j: float(np.ptp(result[f"stroke_ref_{j}"])) for j in JOINTS}
-    joint = max(spans, key=spans.get)
+    joint = max(spans, key=lambda j: spans[j])
     if spans[joint] == 0.0:
         raise ValueError("no stroke reference steps in this run")
     return joint
@@ -465,7 +466,7 @@ class Claim:
     id: str
     statement: str
     holds: bool
-    measured: Mapping[str, object]
+    measured: Mapping[str, Any]
     reason: str | None = None
 
     def to_json(self) -> dict:
@@ -581,7 +582,7 @@ def contour_compensation_claim(
             }
         )
     measured["sweep"] = sweep
-    study = []
+    study: list[dict[str, Any]] = []
     for scale in SERVO_GAIN_SCALES:
         on, off = runs.get(servo_study_key(scale, True)), runs.get(servo_study_key(scale, False))
         if on is None or off is None:

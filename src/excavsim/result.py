@@ -14,6 +14,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class Result:
     signals: Mapping[str, np.ndarray]
     units: Mapping[str, str]
     stop: Stop | None = None
-    meta: Mapping[str, object] = field(default_factory=dict)
+    meta: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -123,7 +124,7 @@ class Result:
         """
         from scipy.io import savemat
 
-        content = {
+        content: dict[str, Any] = {
             "t": np.asarray(self.t, dtype=float),
             "signals": {n: np.asarray(v, dtype=float) for n, v in self.signals.items()},
             "units": {n: str(u) for n, u in self.units.items()},

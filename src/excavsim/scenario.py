@@ -305,6 +305,7 @@ class Scenario:
         if self._source_text is None:
             text = _render_toml(self._file.data) if self._file is not None else ""
             object.__setattr__(self, "_source_text", text)
+            return text
         return self._source_text
 
     # ------------------------------------------------------------------ construction
@@ -833,10 +834,14 @@ def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSp
         return EnvironmentSpec(False, (zero, zero), (zero, zero), False, np.zeros(2))
     unilateral = _flag(r, env, "environment.unilateral", "unilateral")
     offset = r.vector(env, "environment.offset", "offset", "length", 2, ANY, ("x", "y"))
-    stiffness = tuple(
-        _read_sinusoid(r, env, f"stiffness_{a}", "stiffness", "stiffness") for a in "xy"
+    stiffness = (
+        _read_sinusoid(r, env, "stiffness_x", "stiffness", "stiffness"),
+        _read_sinusoid(r, env, "stiffness_y", "stiffness", "stiffness"),
     )
-    damping = tuple(_read_sinusoid(r, env, f"damping_{a}", "damping", "damping") for a in "xy")
+    damping = (
+        _read_sinusoid(r, env, "damping_x", "damping", "damping"),
+        _read_sinusoid(r, env, "damping_y", "damping", "damping"),
+    )
     return EnvironmentSpec(enabled, stiffness, damping, unilateral, offset)
 
 
@@ -1165,11 +1170,12 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
         return [(("environment", "enabled"), False)] + [
             (("environment", k), _DELETE) for k in others
         ]
-    if dataclasses.is_dataclass(value) and not isinstance(value, Sinusoid):
-        out = []
+    if dataclasses.is_dataclass(value) and not isinstance(value, Sinusoid | type):
+        out: list[tuple[tuple[str, ...], Any]] = []
         for f in dataclasses.fields(value):
             sub = getattr(value, f.name)
-            if path == ("path",) and value.kind is PathKind.STROKE_STEP and f.name != "kind":
+            stroke_step = getattr(value, "kind", None) is PathKind.STROKE_STEP
+            if path == ("path",) and stroke_step and f.name != "kind":
                 out.append(((*path, f.name), _DELETE))  # a stroke step's [path] has only kind
                 continue
             out.extend(_fragments((*path, f.name), sub, where))
@@ -1179,7 +1185,7 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
     toml_path, kind = _FIELD_TOML[path]
     if kind.startswith("sinusoids:"):
         unit = _si_unit(kind.split(":")[1])
-        out = []
+        tables: list[tuple[tuple[str, ...], Any]] = []
         for axis, s in zip("xy", value, strict=True):
             key = (*toml_path[:-1], f"{toml_path[-1]}_{axis}")
             table = {
@@ -1188,8 +1194,8 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
                 "angular_frequency": float(s.angular_frequency),
                 "unit": unit,
             }
-            out.append((key, table))
-        return out
+            tables.append((key, table))
+        return tables
     if kind == "text":
         return [(toml_path, value)]
     if kind == "bool":
@@ -1241,7 +1247,7 @@ def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str
     node: Any = data
     for i, part in enumerate(parts):
         parent = ".".join(parts[:i]) or "the file"
-        if not isinstance(node, Mapping):
+        if not isinstance(node, dict):  # parsed TOML: tables are dicts
             raise ScenarioError(f"{where}: {key}: unknown key; {parent} is a value, not a table")
         if part not in node:
             optional = {"description"} if i == 0 else set()
@@ -1252,6 +1258,7 @@ def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str
             raise ScenarioError(f"{where}: {key}: unknown key; keys of {parent}: {keys}")
         if i == len(parts) - 1:
             target = node[part]
+            entry: Any
             if isinstance(target, Mapping) and "value" in target:
                 entry, leaf = target, "value"
             elif isinstance(target, Mapping):

@@ -136,7 +136,13 @@ class LinePath:
 def paper_line() -> LinePath:
     """The levelling line of the paper: (6, 1.5) m -> (4.5, 0) m [P], over [0.5, 8.5] s and
     gamma_r = -90 deg [A] (spec section 4.1: peak tip speed 0.50 m/s)."""
-    return LinePath(start=(6.0, 1.5), end=(4.5, 0.0), t0=0.5, t1=8.5, orientation=-math.pi / 2.0)
+    return LinePath(
+        start=np.array([6.0, 1.5]),
+        end=np.array([4.5, 0.0]),
+        t0=0.5,
+        t1=8.5,
+        orientation=-math.pi / 2.0,
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -156,8 +156,8 @@ def parse_grid(text: str, option: str = "--vary") -> GridAxis:
         if not lo < hi:
             raise SweepError(f"{where}: empty range; LO ({lo:g}) must be below HI ({hi:g})")
         # 12 significant digits: 0.02, not linspace's 0.020000000000000004
-        values = tuple(float(f"{v:.12g}") for v in np.linspace(lo, hi, n))
-        return GridAxis(key, values, relative, f"{key}={body}")
+        points = tuple(float(f"{v:.12g}") for v in np.linspace(lo, hi, n))
+        return GridAxis(key, points, relative, f"{key}={body}")
     items = [s for s in body.split(",")]
     if any(not s.strip() for s in items):
         raise SweepError(f"{where}: an empty value in the list; expected {_GRID_FORMS}")
@@ -397,6 +397,10 @@ def make_plan(
         raise SweepError("give grid axes (--vary) or random axes (--random), not both")
     if not vary and not random:
         raise SweepError("nothing to vary; give --vary KEY=LO:HI:N or --random KEY=LO:HI")
+    if not all(isinstance(a, GridAxis) for a in vary) or not all(
+        isinstance(a, RandomAxis) for a in random
+    ):
+        raise SweepError("grid axes come from parse_grid (--vary), random ones from parse_random")
     axes = vary or random
     keys = [a.key for a in axes]
     if len(set(keys)) != len(keys):
@@ -425,11 +429,13 @@ def make_plan(
             whole = _get(scenario.machine_file_data(), target.path[1:])
             probe = probe.with_value(target.base_key, whole)
     template = parse_toml(probe.source)
+    values: tuple[tuple[Any, ...], ...]
     if random:
-        columns = [a.draw(seed, samples) for a in axes]
+        assert seed is not None and samples is not None  # set above for random axes
+        columns = [a.draw(seed, samples) for a in random if isinstance(a, RandomAxis)]
         values = tuple(tuple(float(c[i]) for c in columns) for i in range(samples))
     else:
-        values = tuple(itertools.product(*(a.values for a in axes)))
+        values = tuple(itertools.product(*(a.values for a in vary if isinstance(a, GridAxis))))
     folder = scenario.folder
     variants = Variants(
         name=scenario.name,

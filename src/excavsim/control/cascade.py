@@ -34,6 +34,7 @@ import numpy as np
 from excavsim.control import contour, impedance, servo, tde
 from excavsim.machine import Machine
 from excavsim.model import dynamics, kinematics, linkage
+from excavsim.model.environment import ContactModel
 
 
 class Architecture(enum.Enum):
@@ -63,7 +64,7 @@ class CascadeParams:
     orientation_kd: float  # [1/s]
     model_tde: tde.TimeDelayParams  # D~ of the reference model's TDE (Mode B)
     feedforward_tde: tde.TimeDelayParams | None  # Mode A valve feed-forward, None = off
-    contact: object | None  # contact law with force(t, x, xdot, x_env, xdot_env), Mode B model
+    contact: ContactModel | None  # force(t, x, xdot, x_env, xdot_env) of the Mode B model
     cartesian: bool = True
 
 
@@ -151,6 +152,7 @@ def _model_force(params: CascadeParams, t, q, qd, env_position, env_velocity) ->
     m = params.machine
     tip = kinematics.forward(m, q)[:2]
     tip_rate = kinematics.jacobian(m, q)[:2] @ qd
+    assert params.contact is not None, "the reference model needs the contact law"
     return np.asarray(
         params.contact.force(t, tip, tip_rate, env_position, env_velocity), dtype=float
     )
@@ -280,6 +282,7 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
     ff_state = state.feedforward_tde
     if params.feedforward_tde is not None:
         tau_e = kinematics.jacobian(m, meas.q)[:2].T @ meas.force
+        assert ff_state is not None  # init() makes it whenever the feed-forward is on
         torque, ff_state = tde.step(
             params.feedforward_tde, ff_state, meas.q, u_acc, tau_e, state.torque_prev
         )

@@ -194,10 +194,13 @@ def free_space() -> np.ndarray:
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 # inlined into its callers at numba level (a call with 17 scalar arguments measured slower)
-_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False)
+# (_nrt is numba's switch for code without its runtime; numba's type stubs do not list it)
+_jit_inline = nb.njit(  # type: ignore[call-overload]
+    cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False
+)
 # the inner-loop kernels: no allocation, so no reference-counting runtime (see the module docstring;
 # a kernel that tried to allocate would fail to compile with "NRT required but not enabled")
-_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
 @_jit_kernel

@@ -149,9 +149,16 @@ def _find_end_stops(machine: Machine) -> tuple[np.ndarray, np.ndarray, np.ndarra
         if i < 2:  # triangles: the law of cosines inverts in closed form
             low[i], high[i] = (linkage.triangle_angle(machine, i, s, clamp=True) for s in ends)
             continue
-        low[i] = _bracket_root(lambda a, i=i, s=ends[0]: stroke_of(i, a) - s, lo, -1.0)
-        high[i] = _bracket_root(lambda a, i=i, s=ends[1]: stroke_of(i, a) - s, hi, +1.0)
+        low[i] = _bracket_root(_stroke_gap(stroke_of, i, ends[0]), lo, -1.0)
+        high[i] = _bracket_root(_stroke_gap(stroke_of, i, ends[1]), hi, +1.0)
     return low, high, low_is_zero
+
+
+def _stroke_gap(
+    stroke_of: Callable[[int, float], float], i: int, target: float
+) -> Callable[[float], float]:
+    """angle -> stroke of cylinder i at that angle minus ``target`` [m]."""
+    return lambda angle: stroke_of(i, angle) - target
 
 
 def _bracket_root(f: Callable[[float], float], start: float, direction: float) -> float:
@@ -193,11 +200,11 @@ def _bisect(f: Callable[[float], float], a: float, fa: float, b: float) -> float
 
 
 @lru_cache(maxsize=64)
-def _compiled(machine: Machine) -> _core.CoreParams:
+def _compiled(machine: Machine) -> np.ndarray:
     return _core.core_params(machine, end_stop_angles(machine))
 
 
-def compiled_params(machine: Machine) -> _core.CoreParams:
+def compiled_params(machine: Machine) -> np.ndarray:
     """The machine packed for the compiled core (cached per Machine object)."""
     return _compiled(machine)
 
