@@ -4,13 +4,18 @@ This is the fast twin of the readable numpy reference in :mod:`excavsim.model.pl
 the same equations (spec sections 1-3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds the
 two equal (1e-10 over a 2-s run with a varying command).
 
-Speed comes from four choices: parameters arrive as one flat float64 array ``P`` read through the
-named offsets below (a tuple of arrays costs reference counting on every access, which measured
-~2x slower); the kernels are compiled without numba's reference-counting runtime (``_nrt=False``:
-they never allocate, and with it every call of ``derivative`` made eight atomic incref/decref
-calls on its array arguments, ~27 % of the run time); no array is allocated in the inner loop;
-and the only trigonometry is sin/cos of the three absolute link angles (one ``sincos`` each);
-every other angle function follows from those by identities.
+Where the speed comes from (docs/model.md lists what was tried and did not help):
+
+* parameters arrive as one flat float64 array ``P`` read through the named offsets below (a tuple
+  of arrays costs reference counting on every access, which measured ~2x slower);
+* the kernels are compiled without numba's reference-counting runtime (``_nrt=False``: they never
+  allocate; with it every call of ``derivative`` made eight atomic incref/decref calls on its array
+  arguments, ~27 % of the run time);
+* the only trigonometry is sin/cos of the three absolute link angles, every other angle function
+  follows by identities; within an RK4 step only the step's start calls libm, the stages rotate
+  those sines by their small angle increment (:func:`_sincos_near`);
+* the contact's time-varying coefficients are evaluated once per distinct time of a step
+  (:func:`contact_coefficients`).
 """
 
 from __future__ import annotations
