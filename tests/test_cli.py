@@ -77,6 +77,18 @@ def test_run_set_changes_values_and_records_them(capsys, tmp_path):
     assert m["settings"] == ["stroke_step.size=10", "machine.arm.mass=+10%"]
 
 
+def test_run_prints_a_warning_on_one_line_and_records_it(capsys, tmp_path):
+    args = ["run", "paper-levelling", "--no-figure", "-o", str(tmp_path)]
+    args += ["--set", "controller.reference_model.inertia_estimate_scale=3"]
+    args += ["--set", "timing.duration=1", "--set", "path.end_time=0.9"]
+    code, _, err = invoke(capsys, *args)
+    warning = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
+    assert len(warning) == 1 and "time-delay estimation is unstable" in warning[0]
+    assert "UserWarning" not in err
+    (metrics,) = tmp_path.glob("metrics*.json")
+    assert "time-delay estimation is unstable" in json.loads(metrics.read_text())["warnings"]
+
+
 def test_run_parquet(capsys, tmp_path):
     pq = pytest.importorskip("pyarrow.parquet")
     args = ("run", "step-boom", "-o", str(tmp_path), "--format", "parquet", "--no-figure")

@@ -380,3 +380,13 @@ def test_with_settings_is_a_one_run_grid():
     assert changed.machine.link_mass[1] == pytest.approx(1.1 * base.machine.link_mass[1])
     with pytest.raises(SweepError, match="give one value"):
         with_settings(base, ["stroke_step.size=10,20"])
+
+
+def test_a_runs_warnings_go_into_its_row_not_onto_the_terminal(levelling, capsys):
+    key = "controller.reference_model.inertia_estimate_scale"
+    table = sweep(levelling, vary=[f"{key}=0.3,3"], workers=1)
+    warned = table.column("warnings").to_pylist()
+    assert warned[0] is None
+    assert warned[1].startswith("time-delay estimation is unstable on this path: rho(I - D^-1 D~)")
+    assert table.column_names.index("warnings") == table.column_names.index("reason") + 1
+    assert "UserWarning" not in capsys.readouterr().err

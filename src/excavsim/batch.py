@@ -15,7 +15,7 @@ The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.variatio
 validated like a file, simulated with the compiled closed loop (:func:`excavsim.closed_loop.simulate`,
 no Python per step) and scored by :func:`excavsim.reproduce.run_metrics`. A row holds the run id,
 its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
-not a valid scenario), the reason, the varied values, the seed and every metric, flattened to
+not a valid scenario), the reason, its warnings, the varied values, the seed and every metric, flattened to
 dotted column names (``tracking_error_rms_mm.norm``, ``force.model.scoring.mean_error_N[1]``).
 
 Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default; one
@@ -39,6 +39,7 @@ import multiprocessing
 import os
 import signal
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -84,14 +85,17 @@ def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[
     from excavsim.reproduce import run_metrics, windows_for
 
     row: dict[str, Any] = {"run_id": run_id, "status": "complete", "reason": None}
-    row.update(stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)
+    row.update(warnings=None, stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)
     row.update({a.key: v for a, v in zip(variants.axes, values, strict=True)})
     try:
         scenario = variants.build(values, run_id)
     except ScenarioError as exc:
         row.update(status="invalid", reason=" ".join(str(exc).split()))
         return row
-    result = simulate(scenario, backend=Backend.COMPILED)
+    with warnings.catch_warnings(record=True) as caught:  # into the row, not onto the terminal
+        warnings.simplefilter("always")
+        result = simulate(scenario, backend=Backend.COMPILED)
+    row["warnings"] = warning_text(caught)
     if result.stop is not None:
         stop = result.stop
         row.update(status="stopped", reason=stop.message, stop_cause=stop.cause.value)
@@ -105,6 +109,12 @@ def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[
     _flatten({k: v for k, v in metrics.items() if k not in _DROPPED}, "", flat)
     row.update(flat)
     return row
+
+
+def warning_text(caught: Sequence[warnings.WarningMessage]) -> str | None:
+    """The distinct messages of ``caught`` warnings on one line ("; "-joined), None if none."""
+    messages = dict.fromkeys(" ".join(str(w.message).split()) for w in caught)
+    return "; ".join(messages) or None
 
 
 def run_chunk(

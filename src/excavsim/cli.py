@@ -29,6 +29,7 @@ import json
 import math
 import os
 import sys
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
@@ -246,6 +247,7 @@ def run(
     ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
+    from excavsim.batch import warning_text
     from excavsim.closed_loop import simulate
     from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
     from excavsim.scenario import load_scenario
@@ -257,15 +259,20 @@ def run(
         out_dir = out if out is not None else Path("out") / sc.name
         _check_out_dir(out_dir)
         backend = default_backend()
-        with _bad_input(), _progress() as bar:
+        with _bad_input(), _progress() as bar, warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             bar.add_task(f"simulating {sc.name} ({sc.timing.duration:g} s)", total=None)
             result = simulate(sc, backend=backend)
     except BadInput as exc:
         raise _fail(exc) from None
+    warned = warning_text(caught)
+    if warned:
+        sys.stderr.write(f"excavsim: warning: {_one_line(warned)}\n")
     windows = windows_for(sc)
     m = run_metrics(result, windows)
     m["backend"] = backend.value
     m["settings"] = list(settings or [])
+    m["warnings"] = warned
     m["windows_s"] = {
         "tracking": list(windows.tracking),
         "force": list(windows.force),
@@ -318,6 +325,10 @@ def _sweep_rows(table, elapsed_s: float, ran: int) -> list[tuple[str, str]]:
     causes = [c for c in table.column("stop_cause").to_pylist() if c]
     for cause in sorted(set(causes)):
         rows.append((f"  stopped: {cause}", str(causes.count(cause))))
+    if "warnings" in table.column_names:
+        warned = sum(1 for w in table.column("warnings").to_pylist() if w)
+        if warned:
+            rows.append(("with warnings", f"{warned} (see the warnings column)"))
     ok = np.array([s == "complete" for s in status])
     for column, label in headline_metrics(table):
         v = np.array([np.nan if x is None else float(x) for x in table.column(column).to_pylist()])

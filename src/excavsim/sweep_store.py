@@ -25,7 +25,9 @@ from excavsim.variation import SweepError
 
 MANIFEST_KEY = b"excavsim.sweep"
 #: Columns every row has, first, in this order (then the varied KEYs, then the metrics).
-LEADING = ("run_id", "status", "reason", "stop_cause", "stop_time_s", "stop_where", "seed")
+LEADING = (
+    "run_id", "status", "reason", "warnings", "stop_cause", "stop_time_s", "stop_where", "seed"
+)  # fmt: skip
 
 
 def parts_dir(out: Path) -> Path:
