@@ -33,6 +33,19 @@ CASES = {
             "controller__servo__feedforward_gain": [0.0, 0.0, 0.0],
         },
     ),
+    "paper-meter-out": (
+        "paper-levelling",
+        {"machine__arm__meter_out_ratio": 0.5, "machine__bucket__meter_out_ratio": 0.7},
+    ),
+    "hydraulic-tde-feedforward-meter-out": (
+        "hydraulic-levelling",
+        {
+            "controller__tde_feedforward__enabled": True,
+            "controller__servo__feedforward_gain": [0.0, 0.0, 0.0],
+            "machine__arm__meter_out_ratio": 0.5,
+            "machine__boom__meter_out_ratio": 0.6,
+        },
+    ),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
 }

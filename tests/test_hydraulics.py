@@ -567,3 +567,67 @@ def test_velocity_gains_are_the_slopes_of_the_nonlinear_steady_motion():
             getattr(linearise(MACHINE, j, POSE_T0), f"K_vel_{direction.value}") for j in range(3)
         ]
         np.testing.assert_allclose(slope, gains, rtol=0.08)
+
+
+# ------------------------------------------------------------------ a meter-out restriction (r != 1)
+THROTTLED = MACHINE.replace(meter_out_ratio=[0.5, 0.35, 0.8])
+
+
+def test_the_meter_out_edge_takes_the_ratio():
+    p1, p2 = np.full(3, 1.2e7), np.full(3, 5e6)
+    r = THROTTLED.meter_out_ratio
+    for spool in (0.4, -0.4):
+        x = np.full(3, spool)
+        q1, q2 = valve_flows(THROTTLED, x, p1, p2)
+        s1, s2 = valve_flows(MACHINE, x, p1, p2)
+        if spool > 0:  # supply -> head (meter-in), rod -> tank (meter-out)
+            np.testing.assert_array_equal(q1, s1)
+            np.testing.assert_allclose(q2, r * s2, rtol=1e-15)
+        else:  # supply -> rod (meter-in), head -> tank (meter-out)
+            np.testing.assert_allclose(q1, r * s1, rtol=1e-15)
+            np.testing.assert_array_equal(q2, s2)
+
+
+@settings(max_examples=40, deadline=None)
+@given(joint_poses)
+def test_holding_state_with_a_meter_out_restriction_is_an_exact_equilibrium(q):
+    p1, p2, spool = holding_state(THROTTLED, q)
+    x_p = linkage.stroke(THROTTLED, q)
+    q1, q2 = valve_flows(THROTTLED, spool, p1, p2)
+    dp1, dp2 = pressure_rates(THROTTLED, x_p, np.zeros(3), p1, p2, q1, q2)
+    np.testing.assert_allclose(dp1, 0.0, atol=1e-3)  # [Pa/s]
+    np.testing.assert_allclose(dp2, 0.0, atol=1e-3)
+    torque = linkage.moment_arm(THROTTLED, q) * cylinder_force(THROTTLED, p1, p2, np.zeros(3))
+    np.testing.assert_allclose(torque, dynamics.gravity(THROTTLED, q), rtol=1e-10, atol=1e-6)
+    assert np.all(np.sign(spool) == np.sign(p1 - p2))
+    # the throttled outflow edge needs the larger drop: no longer p_s - p1 = p2 - p_t
+    assert not np.allclose(p1 + p2, MACHINE.supply_pressure + MACHINE.tank_pressure, rtol=1e-3)
+
+
+@pytest.mark.parametrize("direction", [Direction.EXTEND, Direction.RETRACT])
+def test_holding_pressures_with_a_meter_out_restriction_pass_the_area_ratio(direction):
+    """Steady motion: the edge flows are in the area ratio, Q2 / Q1 = A2 / A1 (spec 4.6)."""
+    force = static_force(THROTTLED, POSE_T0)
+    p1, p2 = holding_pressures(THROTTLED, force, direction)
+    ps, pt, r = THROTTLED.supply_pressure, THROTTLED.tank_pressure, THROTTLED.meter_out_ratio
+    if direction is Direction.EXTEND:
+        ratio = r * np.sqrt(p2 - pt) / np.sqrt(ps - p1)
+    else:
+        ratio = np.sqrt(ps - p2) / (r * np.sqrt(p1 - pt))
+    np.testing.assert_allclose(ratio, THROTTLED.area_rod / THROTTLED.area_head, rtol=1e-12)
+    np.testing.assert_allclose(p1 * THROTTLED.area_head - p2 * THROTTLED.area_rod, force, atol=1e-6)
+
+
+def test_meter_out_ratio_is_optional_and_positive():
+    from excavsim._tomlread import parse_toml
+    from excavsim.machine import MachineError, _resolve
+
+    data = parse_toml(_resolve("paper").read_text())
+    for j in ("boom", "arm", "bucket"):
+        del data[j]["meter_out_ratio"]
+    m = Machine.from_dict(data)
+    np.testing.assert_array_equal(m.meter_out_ratio, 1.0)
+    assert m.sources["arm.meter_out_ratio"].startswith("[A] default 1")
+    data["arm"]["meter_out_ratio"] = {"value": 0.0, "unit": "-", "source": "test"}
+    with pytest.raises(MachineError, match="arm.meter_out_ratio: must be positive"):
+        Machine.from_dict(data)

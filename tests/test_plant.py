@@ -35,7 +35,10 @@ def _random_state(machine, rng):
     return x
 
 
-def test_core_derivative_equals_reference(machine):
+@pytest.mark.parametrize("meter_out", [None, [0.5, 0.35, 0.8]], ids=["symmetric", "meter-out"])
+def test_core_derivative_equals_reference(machine, meter_out):
+    if meter_out is not None:
+        machine = machine.replace(meter_out_ratio=meter_out)
     rng = np.random.default_rng(7)
     P = plant.compiled_params(machine)
     E = _core.free_space()

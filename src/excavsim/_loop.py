@@ -22,6 +22,7 @@ from excavsim.model._core import (
     AREA_ROD,
     LENGTH_MIN,
     LINK_LENGTH,
+    METER_OUT_RATIO,
     P_LIN,
     P_SUPPLY,
     P_TANK,
@@ -418,13 +419,15 @@ def _valve_feedforward(P, force, rate, out):
     ps, pt, floor = P[P_SUPPLY], P[P_TANK], P[P_LIN]
     for i in range(3):
         a1, a2 = P[AREA_HEAD + i], P[AREA_ROD + i]
-        alpha = a2 / a1
+        ro = P[METER_OUT_RATIO + i]
         gain = P[VALVE_COEFF + i] * P[VALVE_GAIN + i]
         if rate[i] >= 0.0:
-            p1 = (force[i] + a2 * pt + a2 * alpha**2 * ps) / (a1 + a2 * alpha**2)
+            alpha2 = (a2 / (a1 * ro)) ** 2
+            p1 = (force[i] + a2 * pt + a2 * alpha2 * ps) / (a1 + a2 * alpha2)
             out[i] = a1 * rate[i] / (gain * math.sqrt(max(ps - p1, floor)))
         else:
-            p2 = (a1 * pt + a1 * ps / alpha**2 - force[i]) / (a2 + a1 / alpha**2)
+            alpha2 = (a2 * ro / a1) ** 2
+            p2 = (a1 * pt + a1 * ps / alpha2 - force[i]) / (a2 + a1 / alpha2)
             out[i] = a2 * rate[i] / (gain * math.sqrt(max(ps - p2, floor)))
 
 

@@ -52,6 +52,15 @@ _JOINT_KEYS: dict[str, tuple[str, bool]] = {
     "spool_damping": ("dimensionless", True),
     "valve_gain": ("per_voltage", True),
 }
+# Keys a machine file may leave out: (kind, must be positive, default, the default's reason)
+_OPTIONAL_JOINT_KEYS: dict[str, tuple[str, bool, float, str]] = {
+    "meter_out_ratio": (
+        "dimensionless",
+        True,
+        1.0,
+        "[A] default 1: equal metering edges, the spec's critical-centre valve (section 1)",
+    ),
+}
 _TRIANGLE_KEYS: dict[str, tuple[str, bool]] = {
     "pin_a": ("length", True),
     "pin_b": ("length", True),
@@ -115,6 +124,7 @@ _FIELD_RULES: dict[str, tuple[tuple[int, ...], str, str]] = {
     "spool_natural_frequency": ((3,), "+", "spool_natural_frequency"),
     "spool_damping": ((3,), "+", "spool_damping"),
     "valve_gain": ((3,), "+", "valve_gain"),
+    "meter_out_ratio": ((3,), "+", "meter_out_ratio"),
     "bulk_modulus": ((), "+", "hydraulics.bulk_modulus"),
     "supply_pressure": ((), "+", "hydraulics.supply_pressure"),
     "tank_pressure": ((), "", "hydraulics.tank_pressure"),
@@ -171,6 +181,7 @@ class Machine:
     spool_natural_frequency: np.ndarray  # (3,) omega_v [rad/s]
     spool_damping: np.ndarray  # (3,) zeta_v [-]
     valve_gain: np.ndarray  # (3,) K_u = K_a K_v, normalised spool per volt [1/V]
+    meter_out_ratio: np.ndarray  # (3,) r = K_v of the meter-out edge / K_v of the meter-in edge [-]
     # shared hydraulics
     bulk_modulus: float  # beta [Pa]
     supply_pressure: float  # p_s [Pa]
@@ -248,7 +259,9 @@ class Machine:
         hyd = reader.table(data, "hydraulics", _HYDRAULIC_KEYS)
         joints = {}
         for j in JOINTS:
-            joints[j] = reader.table(data, j, _JOINT_KEYS, with_linkage=True)
+            joints[j] = reader.table(
+                data, j, _JOINT_KEYS, with_linkage=True, optional=_OPTIONAL_JOINT_KEYS
+            )
         tri = {
             j: reader.table(data[j], "linkage", _TRIANGLE_KEYS, prefix=f"{j}.") for j in JOINTS[:2]
         }
@@ -283,6 +296,7 @@ class Machine:
             spool_natural_frequency=per_joint("spool_natural_frequency"),
             spool_damping=per_joint("spool_damping"),
             valve_gain=per_joint("valve_gain"),
+            meter_out_ratio=per_joint("meter_out_ratio"),
             bulk_modulus=hyd["bulk_modulus"],
             supply_pressure=hyd["supply_pressure"],
             tank_pressure=hyd["tank_pressure"],
@@ -471,11 +485,21 @@ class _Reader(Reader):
         keys: Mapping[str, tuple[str, bool]],
         prefix: str = "",
         with_linkage: bool = False,
+        optional: Mapping[str, tuple[str, bool, float, str]] | None = None,
     ) -> dict[str, float]:
         section = self.section(data, name, prefix)
         where = prefix + name
-        self.check_keys(section, where, set(keys) | ({"linkage"} if with_linkage else set()))
+        optional = optional or {}
+        allowed = set(keys) | set(optional) | ({"linkage"} if with_linkage else set())
+        self.check_keys(section, where, allowed)
         out = {}
+        for key, (kind, positive, default, reason) in optional.items():
+            if key in section:
+                rule = POSITIVE if positive else ANY
+                out[key] = self.quantity(section, f"{where}.{key}", key, kind, rule)
+            else:
+                out[key] = default
+                self.sources[f"{where}.{key}"] = reason
         for key, (kind, positive) in keys.items():
             if positive:
                 rule = POSITIVE

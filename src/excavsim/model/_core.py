@@ -88,7 +88,8 @@ TRI_2AB = 100  # 2: 2 a b
 FB_DIFF2 = 102  # l_MN^2 - l_KN^2
 FB_LMN2 = 103  # l_MN^2
 INV_FRICTION_VELOCITY = 104  # 3: 1 / v_s
-N_PARAMS = 107
+METER_OUT_RATIO = 107  # 3: r, the meter-out edge's coefficient over the meter-in edge's
+N_PARAMS = 110
 
 # Offsets into the flat contact array E (spring-damper of Eq. 24; k(t) = k0 + k1 sin(w t) per axis).
 C_ACTIVE = 0
@@ -129,6 +130,7 @@ def core_params(
         (OMEGA_V, f.spool_natural_frequency),
         (ZETA_V, f.spool_damping),
         (VALVE_GAIN, f.valve_gain),
+        (METER_OUT_RATIO, f.meter_out_ratio),
         (TRI_A, f.triangle_pin_a),
         (TRI_B, f.triangle_pin_b),
         (TRI_SIGMA, f.triangle_direction),
@@ -413,11 +415,12 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     # critical-centre four-way valve, spool saturated at +-1 (spec section 1)
     xs = min(max(xv, -1.0), 1.0)
     kv = P[VALVE_COEFF + i]
+    ro = P[METER_OUT_RATIO + i]  # the edge to tank meters out
     if xs >= 0.0:
         q1 = kv * xs * _orifice(p_s - p1, p_lin)
-        q2 = kv * xs * _orifice(p2 - p_t, p_lin)
+        q2 = ro * kv * xs * _orifice(p2 - p_t, p_lin)
     else:
-        q1 = kv * xs * _orifice(p1 - p_t, p_lin)
+        q1 = ro * kv * xs * _orifice(p1 - p_t, p_lin)
         q2 = kv * xs * _orifice(p_s - p2, p_lin)
     a1 = P[AREA_HEAD + i]
     a2 = P[AREA_ROD + i]

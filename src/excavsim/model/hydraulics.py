@@ -92,7 +92,9 @@ def valve_flows(machine: Machine, spool, p1, p2):
     Notes
     -----
     A positive spool connects supply to the head and the rod to tank, a negative one the reverse;
-    zero spool closes both ports (critical centre, no valve leakage: the valve's null flow-pressure
+    the edge to tank (the meter-out edge) has ``meter_out_ratio`` r times the coefficient of the
+    edge from supply (r = 1: the spec's symmetric valve; r < 1 throttles the outflow, as mobile
+    valves do against over-running loads); zero spool closes both ports (critical centre, no valve leakage: the valve's null flow-pressure
     gain is lumped into the cylinder's C_tp). A chamber above supply (or below tank) drives flow
     backwards through its edge; f keeps the sign.
     """
@@ -105,9 +107,10 @@ def valve_flows(machine: Machine, spool, p1, p2):
         machine.orifice_smoothing_pressure,
     )
     kv = machine.valve_coefficient
+    r = machine.meter_out_ratio  # the edge to tank is the meter-out edge
     extend = x >= 0.0
-    q1 = kv * x * np.where(extend, orifice(ps - p1, p_lin), orifice(p1 - pt, p_lin))
-    q2 = kv * x * np.where(extend, orifice(p2 - pt, p_lin), orifice(ps - p2, p_lin))
+    q1 = kv * x * np.where(extend, orifice(ps - p1, p_lin), r * orifice(p1 - pt, p_lin))
+    q2 = kv * x * np.where(extend, r * orifice(p2 - pt, p_lin), orifice(ps - p2, p_lin))
     return q1, q2
 
 
@@ -279,6 +282,10 @@ def holding_pressures(machine: Machine, force, direction: Direction | str = Dire
     ``Q2 / Q1 = A2 / A1 = alpha``. With ``Q = K_v x_v sqrt(dp)`` this fixes the ratio of the edge
     pressure drops independently of the speed, so the limit xd_p -> 0 exists:
 
+    With a meter-out ratio r (the edge to tank r times the edge from supply, see
+    :func:`valve_flows`) read ``alpha / r`` for alpha when extending and ``alpha r`` when
+    retracting; the spec's valve has r = 1.
+
     - extending, ``sqrt(p2 - p_t) = alpha sqrt(p_s - p1)``:
       ``p1 = (F + A2 p_t + A2 alpha^2 p_s) / (A1 + A2 alpha^2)``, ``p2 = p_t + alpha^2 (p_s - p1)``;
     - retracting, ``sqrt(p1 - p_t) = sqrt(p_s - p2) / alpha``:
@@ -319,14 +326,16 @@ def holding_pressures(machine: Machine, force, direction: Direction | str = Dire
     force = np.asarray(force, dtype=float)
     a1, a2 = machine.area_head, machine.area_rod
     ps, pt = machine.supply_pressure, machine.tank_pressure
-    alpha2 = (a2 / a1) ** 2
+    r = machine.meter_out_ratio
     if direction is Direction.EXTEND:
+        alpha2 = (a2 / (a1 * r)) ** 2  # sqrt(p2 - p_t) r = alpha sqrt(p_s - p1): Q2/Q1 = alpha
         # Spec 4.6, extension branch
         p1 = (force + a2 * pt + a2 * alpha2 * ps) / (a1 + a2 * alpha2)
         p2 = pt + alpha2 * (ps - p1)
         top1, top2 = machine.supply_pressure, machine.relief_pressure  # p1 meters in
     else:
         # Spec 4.6, retraction branch
+        alpha2 = (a2 * r / a1) ** 2  # sqrt(p1 - p_t) r alpha = sqrt(p_s - p2)
         p2 = (a1 * pt + a1 * ps / alpha2 - force) / (a2 + a1 / alpha2)
         p1 = pt + (ps - p2) / alpha2
         top1, top2 = machine.relief_pressure, machine.supply_pressure  # p2 meters in
@@ -414,14 +423,17 @@ def holding_state_for_force(machine: Machine, force) -> HoldingState:
         machine.tank_pressure,
         machine.orifice_smoothing_pressure,
     )
+    r = machine.meter_out_ratio
     p1 = (force + a2 * (ps + pt)) / (a1 + a2)
-    p2 = ps + pt - p1
+    if np.any(r != 1.0):  # unequal edges: equal flows no longer mean equal drops
+        p1 = np.where(r == 1.0, p1, _unequal_edges_head_pressure(machine, force))
+    p2 = ps + pt - p1 if np.all(r == 1.0) else (a1 * p1 - force) / a2
     p_min = machine.minimum_pressure
     _check_pressures(
         machine, "holding at rest", force, [("p1", p1, p_min, ps), ("p2", p2, p_min, ps)]
     )
     leak = machine.leakage * (p1 - p2)
-    edge = np.where(leak >= 0.0, orifice(ps - p1, p_lin), orifice(p1 - pt, p_lin))
+    edge = np.where(leak >= 0.0, orifice(ps - p1, p_lin), r * orifice(p1 - pt, p_lin))
     spool = leak / (machine.valve_coefficient * edge)
     if np.any(np.abs(spool) >= 1.0):
         i = int(np.flatnonzero(np.abs(spool) >= 1.0)[0])
@@ -429,6 +441,49 @@ def holding_state_for_force(machine: Machine, force) -> HoldingState:
             f"{JOINTS[i % 3]} cylinder: holding at rest needs spool {np.ravel(spool)[i]:.3f}, beyond full opening"
         )
     return HoldingState(p1, p2, spool)
+
+
+def _unequal_edges_head_pressure(machine: Machine, force: np.ndarray) -> np.ndarray:
+    """Head pressure of the rest equilibrium when the metering edges differ (r != 1).
+
+    The leakage flow enters through one edge and leaves through the other: for p1 >= p2 (spool
+    open positive) ``f(p_s - p1) = r f(p2 - p_t)``, for p1 < p2 ``f(p_s - p2) = r f(p1 - p_t)``,
+    with ``p2 = (A1 p1 - F) / A2``. Both sides are strictly decreasing in p1, so each case has one
+    root, found by bisection to the last bit; the case whose root has its own sign of p1 - p2
+    holds (with r = 1 both give p_s - p1 = p2 - p_t).
+    """
+    a1, a2, r = machine.area_head, machine.area_rod, machine.meter_out_ratio
+    ps, pt, p_lin = (
+        machine.supply_pressure,
+        machine.tank_pressure,
+        machine.orifice_smoothing_pressure,
+    )
+
+    def rod(p1):
+        return (a1 * p1 - force) / a2
+
+    def head_fed(p1):  # supply -> head, rod -> tank
+        return orifice(ps - p1, p_lin) - r * orifice(rod(p1) - pt, p_lin)
+
+    def rod_fed(p1):  # supply -> rod, head -> tank
+        return orifice(ps - rod(p1), p_lin) - r * orifice(p1 - pt, p_lin)
+
+    fed_head = _decreasing_root(head_fed, -2.0 * ps, 3.0 * ps)
+    fed_rod = _decreasing_root(rod_fed, -2.0 * ps, 3.0 * ps)
+    return np.where(fed_head >= rod(fed_head), fed_head, fed_rod)
+
+
+def _decreasing_root(g, lo: float, hi: float) -> np.ndarray:
+    """Root of the elementwise strictly decreasing ``g`` on [lo, hi], by bisection (64 halvings:
+    below 1e-10 of the bracket, the last bit of a pressure)."""
+    lo_a = np.full(3, lo)
+    hi_a = np.full(3, hi)
+    for _ in range(64):
+        mid = 0.5 * (lo_a + hi_a)
+        above = g(mid) > 0.0  # the root lies above mid
+        lo_a = np.where(above, mid, lo_a)
+        hi_a = np.where(above, hi_a, mid)
+    return 0.5 * (lo_a + hi_a)
 
 
 def holding_state(machine: Machine, q) -> HoldingState:
