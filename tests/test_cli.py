@@ -208,3 +208,13 @@ def test_python_dash_m_excavsim():
     )
     assert done.returncode == 2
     assert done.stderr.startswith("excavsim: error: ") and done.stderr.count("\n") == 1
+
+
+def test_run_set_with_an_invalid_value_names_the_setting(capsys, tmp_path):
+    args = ["run", "step-arm", "--set", "machine.arm.meter_out_ratio=0", "-o", str(tmp_path / "o")]
+    code, out, err = invoke(capsys, *args)
+    assert code == 2 and out == ""
+    line = one_error_line(err)
+    assert "step-arm with --set machine.arm.meter_out_ratio=0" in line
+    assert "arm.meter_out_ratio: must be positive" in line
+    assert not (tmp_path / "o").exists()

@@ -336,13 +336,15 @@ class Variants:
     axes: tuple[Axis, ...]
     targets: tuple[Target, ...]
 
-    def build(self, values: Sequence[Any], run_id: int) -> Scenario:
+    def build(self, values: Sequence[Any], run_id: int, origin: str | None = None) -> Scenario:
         """The scenario of run ``run_id``: ``template`` with its ``values`` (one per axis, as
-        written) applied, read like a file; raises :class:`ScenarioError`."""
+        written) applied, read like a file; raises :class:`ScenarioError`, whose message starts
+        with ``origin`` (default: the scenario's name and the run id)."""
         data = copy_tree(self.template)
         for target, axis, value in zip(self.targets, self.axes, values, strict=True):
             apply(data, target, value, axis.relative)
-        return Scenario._from_owned_dict(data, f"{self.name} run {run_id}", self.folder)
+        where = origin if origin is not None else f"{self.name} run {run_id}"
+        return Scenario._from_owned_dict(data, where, self.folder)
 
 
 @dataclass(frozen=True)
@@ -463,7 +465,9 @@ def with_settings(scenario: Scenario, settings: Sequence[str], option: str = "--
         axes.append(axis)
     if not axes:
         return scenario
-    return make_plan(scenario, vary=axes).variant(0)
+    plan = make_plan(scenario, vary=axes)
+    origin = f"{scenario.name} with {option} {' '.join(a.spec for a in axes)}"
+    return plan.variants.build(plan.values[0], 0, origin)
 
 
 def parse_axes(specs: Sequence[str] | Mapping[str, Any] | None, kind: str) -> tuple[Axis, ...]:
