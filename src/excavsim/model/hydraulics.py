@@ -394,6 +394,8 @@ def holding_state_for_force(machine: Machine, force) -> HoldingState:
     ``p1 = (F + A2 (p_s + p_t)) / (A1 + A2)``, ``p2 = p_s + p_t - p1``,
     ``x_v = C_tp (p1 - p2) / (K_v f(p_s - p1))`` (or ``f(p1 - p_t)`` when p1 < p2).
 
+    That is for equal edges; with a meter-out ratio r != 1 see :func:`_unequal_edges_head_pressure`.
+
     This is also the limit of steady motion with leakage as xd_p -> 0 from either side (the edge
     flows A_i xd_p + C_tp dp both tend to C_tp dp), and it is the classical null pressure p_s / 2 of a
     critical-centre servo valve at mean load. It uses the smooth f of the model, so
