@@ -21,3 +21,14 @@ def test_servo_stiffness_study():
     assert abs(stiff["with"] - stiff["without"]) < 0.1  # no benefit with the stiff servo [mm]
     assert soft["with"] < 0.95 * soft["without"]  # > 5 % lower once the servo lags
     assert soft["without"] > 2 * stiff["without"]  # the soft servo does lag
+
+
+def test_meter_out_study():
+    table = _load("meter_out_study").study(ratios=(1.0, 0.5))
+    spec, throttled = table[1.0], table[0.5]
+    assert spec["at_floor_pct"] > 30.0  # the symmetric valve: the head chamber cavitates late
+    assert throttled["at_floor_pct"] < 0.5 * spec["at_floor_pct"]
+    assert throttled["force_x_peak_to_peak_N"] < 0.7 * spec["force_x_peak_to_peak_N"]
+    assert throttled["force_x_rms_error_N"] < 0.8 * spec["force_x_rms_error_N"]
+    # the contour error is the force loop's penetration, not the valve: it hardly moves
+    assert abs(throttled["contour_error_rms_mm"] - spec["contour_error_rms_mm"]) < 0.5
