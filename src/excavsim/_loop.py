@@ -140,49 +140,27 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type:
 
 # ----------------------------------------------------------------------------- kinematics
 @_jit
-def forward(P, q, out):
-    """Tip pose (x, y, gamma) into out (3,) (Eq. 2)."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+def link_sines(q):
+    """(sin, cos) of the three absolute link angles phi1 = theta1, phi2, phi3 (6 floats)."""
     p1 = q[0]
     p2 = q[0] + q[1]
     p3 = p2 + q[2]
-    out[0] = l1 * math.cos(p1) + l2 * math.cos(p2) + l3 * math.cos(p3)
-    out[1] = l1 * math.sin(p1) + l2 * math.sin(p2) + l3 * math.sin(p3)
-    out[2] = p3
+    return math.sin(p1), math.cos(p1), math.sin(p2), math.cos(p2), math.sin(p3), math.cos(p3)
 
 
 @_jit
-def jacobian(P, q, J):
-    """Tip Jacobian (3, 3) of (x, y, gamma) into J (spec section 3)."""
+def forward_from(P, q, sin1, cos1, sin2, cos2, sin3, cos3, out):
+    """:func:`forward` from the sines and cosines of :func:`link_sines`."""
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    p1 = q[0]
-    p2 = q[0] + q[1]
-    p3 = p2 + q[2]
-    s1, s2, s3 = l1 * math.sin(p1), l2 * math.sin(p2), l3 * math.sin(p3)
-    c1, c2, c3 = l1 * math.cos(p1), l2 * math.cos(p2), l3 * math.cos(p3)
-    J[0, 0] = -(s1 + s2 + s3)
-    J[0, 1] = -(s2 + s3)
-    J[0, 2] = -s3
-    J[1, 0] = c1 + c2 + c3
-    J[1, 1] = c2 + c3
-    J[1, 2] = c3
-    J[2, 0] = 1.0
-    J[2, 1] = 1.0
-    J[2, 2] = 1.0
-
-
-@_jit
-def forward_and_jacobian(P, q, out, J):
-    """:func:`forward` into out and :func:`jacobian` into J, from one set of sines and cosines."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    p1 = q[0]
-    p2 = q[0] + q[1]
-    p3 = p2 + q[2]
-    sin1, sin2, sin3 = math.sin(p1), math.sin(p2), math.sin(p3)
-    cos1, cos2, cos3 = math.cos(p1), math.cos(p2), math.cos(p3)
     out[0] = l1 * cos1 + l2 * cos2 + l3 * cos3
     out[1] = l1 * sin1 + l2 * sin2 + l3 * sin3
-    out[2] = p3
+    out[2] = q[0] + q[1] + q[2]
+
+
+@_jit
+def jacobian_from(P, sin1, cos1, sin2, cos2, sin3, cos3, J):
+    """:func:`jacobian` from the sines and cosines of :func:`link_sines`."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
     c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
     J[0, 0] = -(s1 + s2 + s3)
@@ -194,12 +172,11 @@ def forward_and_jacobian(P, q, out, J):
     J[2, 0] = 1.0
     J[2, 1] = 1.0
     J[2, 2] = 1.0
-    return sin1, cos1, sin2, cos2, sin3, cos3
 
 
 @_jit
 def jacobian_dot_from(P, sin1, cos1, sin2, cos2, sin3, cos3, qd, Jd):
-    """:func:`jacobian_dot` from the sines and cosines of the absolute angles."""
+    """:func:`jacobian_dot` from the sines and cosines of :func:`link_sines`."""
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     w1 = qd[0]
     w2 = qd[0] + qd[1]
@@ -218,22 +195,34 @@ def jacobian_dot_from(P, sin1, cos1, sin2, cos2, sin3, cos3, qd, Jd):
 
 
 @_jit
+def forward(P, q, out):
+    """Tip pose (x, y, gamma) into out (3,) (Eq. 2)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    forward_from(P, q, s1, c1, s2, c2, s3, c3, out)
+
+
+@_jit
+def jacobian(P, q, J):
+    """Tip Jacobian (3, 3) of (x, y, gamma) into J (spec section 3)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    jacobian_from(P, s1, c1, s2, c2, s3, c3, J)
+
+
+@_jit
 def jacobian_dot(P, q, qd, Jd):
     """Time derivative of the Jacobian along qd into Jd (3, 3)."""
-    p1 = q[0]
-    p2 = q[0] + q[1]
-    p3 = p2 + q[2]
-    jacobian_dot_from(
-        P,
-        math.sin(p1),
-        math.cos(p1),
-        math.sin(p2),
-        math.cos(p2),
-        math.sin(p3),
-        math.cos(p3),
-        qd,
-        Jd,
-    )
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    jacobian_dot_from(P, s1, c1, s2, c2, s3, c3, qd, Jd)
+
+
+@_jit
+def forward_and_jacobian(P, q, out, J):
+    """:func:`forward` into out and :func:`jacobian` into J, from one set of sines and cosines
+    (returned, for :func:`jacobian_dot_from`)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    forward_from(P, q, s1, c1, s2, c2, s3, c3, out)
+    jacobian_from(P, s1, c1, s2, c2, s3, c3, J)
+    return s1, c1, s2, c2, s3, c3
 
 
 @_jit
@@ -633,42 +622,8 @@ def controller_step(
     return True
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def run_closed_loop(
-    P,
-    E,
-    C,
-    S,
-    x0,
-    t,
-    ref_pos,
-    ref_vel,
-    ref_acc,
-    orientation,
-    direction,
-    env_pos,
-    env_vel,
-    stroke_ref,
-    states,
-    outputs,
-):
-    """The whole closed loop; returns (status, index, ticks done). See closed_loop.run_reference."""
-    x = x0.copy()
-    work = np.zeros((6, _core.STATE_SIZE))
-    force = np.zeros(2)
-    W = np.zeros((32, 3))
-    J = np.zeros((3, 3))
-    Jd = np.zeros((3, 3))
-    MW = np.zeros((7, 6))
-    u = np.zeros(3)
-    return _closed_loop_ticks(
-        P, E, C, S, t, ref_pos, ref_vel, ref_acc, orientation, direction, env_pos, env_vel,
-        stroke_ref, states, outputs, x, work, force, W, J, Jd, MW, u,
-    )  # fmt: skip
-
-
 @_jit
-def _closed_loop_ticks(
+def run_closed_loop(
     P,
     E,
     C,
@@ -693,7 +648,12 @@ def _closed_loop_ticks(
     MW,
     u,
 ):
-    # the tick loop of run_closed_loop, on its scratch arrays (no allocation, no reference counts)
+    """The whole closed loop; returns (status, index, ticks done). See closed_loop.run_reference.
+
+    ``x`` (18,) starts as the initial state and ends as the last; ``work`` (6, 18), ``force`` (2,),
+    ``W`` (32, 3), ``J``, ``Jd`` (3, 3), ``MW`` (7, 6) and ``u`` (3,) are scratch (:func:`run`
+    allocates them, so nothing here needs numba's runtime).
+    """
     n = t.shape[0]
     _core.store_row(states, 0, x)
     h = C[PLANT_STEP]
@@ -758,7 +718,6 @@ def run(setup):
         f(setup.contact_params),
         C,
         S,
-        f(x0),
         f(setup.t),
         f(setup.ref_position),
         f(setup.ref_velocity),
@@ -770,5 +729,13 @@ def run(setup):
         f(np.nan_to_num(setup.stroke_ref)),
         states,
         outputs,
+        np.array(x0, dtype=float),  # the state, advanced in place
+        np.zeros((6, plant.STATE_SIZE)),
+        np.zeros(2),
+        np.zeros((32, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((7, 6)),
+        np.zeros(3),
     )
     return states[: ticks + 1], outputs[:ticks], status, where, ticks

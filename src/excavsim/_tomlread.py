@@ -125,12 +125,14 @@ class Reader:
             self.sources[where] = str(entry["source"])
         return entry
 
-    def number(self, where: str, value: Any, what: str = "value") -> float:
-        """A finite TOML number (not a bool)."""
+    def number(self, where: str, value: Any, what: str | Callable[[], str] = "value") -> float:
+        """A finite TOML number (not a bool); ``what`` (or ``what()``) names it in a message."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(where, f"{what} must be a number, got {value!r}")
+            name = what() if callable(what) else what
+            raise self.fail(where, f"{name} must be a number, got {value!r}")
         if not math.isfinite(value):
-            raise self.fail(where, f"{what} must be finite, got {value!r}")
+            name = what() if callable(what) else what
+            raise self.fail(where, f"{name} must be finite, got {value!r}")
         return float(value)
 
     def convert(self, where: str, kind: str, value: float, unit: Any) -> float:
@@ -183,13 +185,11 @@ class Reader:
             )
         out = np.empty(len(values))
         for i, v in enumerate(values):
-
-            def label(i=i) -> str:
-                return names[i] if i < len(names) else f"element {i + 1}"
-
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                self.number(where, v, what=f"value ({label()})")  # raises, worded
-            out[i] = self.convert(where, kind, v, unit)
-            self.check_sign(where, out[i], rule, lambda: f"{values!r} {unit} ({label()})")
+            label = names[i] if i < len(names) else f"element {i + 1}"
+            # messages worded only on failure (a sweep reads these thousands of times)
+            item = self.number(where, v, what=functools.partial("value ({})".format, label))
+            out[i] = self.convert(where, kind, item, unit)
+            shown = functools.partial("{!r} {} ({})".format, values, unit, label)
+            self.check_sign(where, out[i], rule, shown)
         out.setflags(write=False)
         return out

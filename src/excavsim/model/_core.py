@@ -652,12 +652,30 @@ def cylinder_geometry(P, q, out_length, out_arm):
     out_length[2], out_arm[2] = bucket_length_and_arm(P, co3 * co2 + s3 * s2, s3 * co2 - co3 * s2)
 
 
+@_jit_inline
+def _tip_state(P, x):
+    """Tip pose and velocity (x, y, gamma, xdot, ydot) of plant state ``x`` (Eq. 2 and J qdot)."""
+    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
+    ph1 = x[0]
+    ph2 = x[0] + x[1]
+    ph3 = ph2 + x[2]
+    s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
+    c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
+    w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
+    return (
+        l1 * c1 + l2 * c2 + l3 * c3,
+        l1 * s1 + l2 * s2 + l3 * s3,
+        ph3,
+        -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123),
+        l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123,
+    )
+
+
 @_jit
 def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
     """Strokes, stroke rates, tip pose (x, y, gamma) and tip velocity for a record of states (N, 18)."""
     length = np.empty(3)
     arm = np.empty(3)
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
     for k in range(states.shape[0]):
         x = states[k]
         finite = True
@@ -674,17 +692,7 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
         for i in range(3):
             strokes[k, i] = length[i] - P[LENGTH_MIN + i]
             stroke_rates[k, i] = arm[i] * x[3 + i]
-        ph1 = x[0]
-        ph2 = x[0] + x[1]
-        ph3 = ph2 + x[2]
-        s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
-        c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
-        tip[k, 0] = l1 * c1 + l2 * c2 + l3 * c3
-        tip[k, 1] = l1 * s1 + l2 * s2 + l3 * s3
-        tip[k, 2] = ph3
-        w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
-        tip_rate[k, 0] = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
-        tip_rate[k, 1] = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
+        tip[k, 0], tip[k, 1], tip[k, 2], tip_rate[k, 0], tip_rate[k, 1] = _tip_state(P, x)
 
 
 @_jit_kernel
@@ -694,16 +702,6 @@ def contact_force(P, E, x, t, xe, xed, out):
     out[1] = 0.0
     if E[C_ACTIVE] == 0.0:
         return
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    ph1 = x[0]
-    ph2 = x[0] + x[1]
-    ph3 = ph2 + x[2]
-    s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
-    c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
-    w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
-    tip_x = l1 * c1 + l2 * c2 + l3 * c3
-    tip_y = l1 * s1 + l2 * s2 + l3 * s3
-    vx = -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123)
-    vy = l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123
+    tip_x, tip_y, _, vx, vy = _tip_state(P, x)
     kx, ky, bx, by = contact_coefficients(E, t)
     out[0], out[1] = _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)

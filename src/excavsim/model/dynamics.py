@@ -66,33 +66,35 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
         D [kg m^2], symmetric positive definite; depends on theta2 and theta3 only.
     """
     if np.ndim(q) == 2:
-        return _mass_matrices(machine, np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        if q.shape[1] != 3:
+            raise ValueError(f"q: expected shape (3,) or (N, 3), got {q.shape}")
+        cos2, cos3, cos23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
+        d11, d12, d13, d22, d23, d33 = _mass_matrix_entries(machine, cos2, cos3, cos23)
+        d = np.empty((len(q), 3, 3))
+        d[:, 0, 0], d[:, 1, 1], d[:, 2, 2] = d11, d22, d33
+        d[:, 0, 1] = d[:, 1, 0] = d12
+        d[:, 0, 2] = d[:, 2, 0] = d13
+        d[:, 1, 2] = d[:, 2, 1] = d23
+        return d
     q = _joint_vector(q, "q")
-    d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
     cos2, cos3, cos23 = math.cos(q[1]), math.cos(q[2]), math.cos(q[1] + q[2])
-    # Spec section 2 (the paper's D of Eq. (3))
-    d11 = d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3
-    d12 = d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3
-    d13 = d3 + k_b * cos23 + k_c * cos3
-    d22 = d2 + 2.0 * k_c * cos3
-    d23 = d3 + k_c * cos3
-    return np.array([[d11, d12, d13], [d12, d22, d23], [d13, d23, d3]])
+    d11, d12, d13, d22, d23, d33 = _mass_matrix_entries(machine, cos2, cos3, cos23)
+    return np.array([[d11, d12, d13], [d12, d22, d23], [d13, d23, d33]])
 
 
-def _mass_matrices(machine: Machine, q: np.ndarray) -> np.ndarray:
-    """D at each row of ``q`` (N, 3): the formulas of :func:`mass_matrix`, vectorised."""
-    if q.shape[1] != 3:
-        raise ValueError(f"q: expected shape (3,) or (N, 3), got {q.shape}")
+def _mass_matrix_entries(machine: Machine, cos2, cos3, cos23):
+    """(D11, D12, D13, D22, D23, D33) from cos(theta2), cos(theta3), cos(theta2 + theta3); floats
+    or arrays of them. Spec section 2 (the paper's D of Eq. (3))."""
     d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
-    cos2, cos3, cos23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
-    d = np.empty((len(q), 3, 3))
-    d[:, 0, 0] = d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3
-    d[:, 0, 1] = d[:, 1, 0] = d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3
-    d[:, 0, 2] = d[:, 2, 0] = d3 + k_b * cos23 + k_c * cos3
-    d[:, 1, 1] = d2 + 2.0 * k_c * cos3
-    d[:, 1, 2] = d[:, 2, 1] = d3 + k_c * cos3
-    d[:, 2, 2] = d3
-    return d
+    return (
+        d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3,
+        d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3,
+        d3 + k_b * cos23 + k_c * cos3,
+        d2 + 2.0 * k_c * cos3,
+        d3 + k_c * cos3,
+        d3,
+    )
 
 
 def coriolis(machine: Machine, q, qd) -> np.ndarray:

@@ -426,10 +426,12 @@ def holding_state_for_force(machine: Machine, force) -> HoldingState:
         machine.orifice_smoothing_pressure,
     )
     r = machine.meter_out_ratio
+    equal = r == 1.0
     p1 = (force + a2 * (ps + pt)) / (a1 + a2)
-    if np.any(r != 1.0):  # unequal edges: equal flows no longer mean equal drops
-        p1 = np.where(r == 1.0, p1, _unequal_edges_head_pressure(machine, force))
-    p2 = ps + pt - p1 if np.all(r == 1.0) else (a1 * p1 - force) / a2
+    p2 = ps + pt - p1
+    if not np.all(equal):  # unequal edges: equal flows no longer mean equal drops
+        p1 = np.where(equal, p1, _unequal_edges_head_pressure(machine, force))
+        p2 = np.where(equal, p2, (a1 * p1 - force) / a2)
     p_min = machine.minimum_pressure
     _check_pressures(
         machine, "holding at rest", force, [("p1", p1, p_min, ps), ("p2", p2, p_min, ps)]

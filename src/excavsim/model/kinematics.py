@@ -39,8 +39,8 @@ def _link_angles(q: np.ndarray) -> np.ndarray:
     return np.cumsum(q)
 
 
-def _wrap(angle: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
+def _wrap(angle):
+    """Angle (a float or an array of them) wrapped to [-pi, pi) [rad]."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
@@ -164,8 +164,8 @@ def inverse_batch(machine: Machine, points, gamma: float) -> np.ndarray:
     reachable = np.abs(c2) <= 1.0 + _REACH_ROUNDING
     theta2 = -np.arccos(np.clip(c2, -1.0, 1.0))
     theta1 = np.arctan2(y_w, x_w) - np.arctan2(l2 * np.sin(theta2), l1 + l2 * np.cos(theta2))
-    theta1 = (theta1 + math.pi) % (2.0 * math.pi) - math.pi
-    theta3 = (gamma - theta1 - theta2 + math.pi) % (2.0 * math.pi) - math.pi
+    theta1 = _wrap(theta1)
+    theta3 = _wrap(gamma - theta1 - theta2)
     q = np.column_stack([theta1, theta2, theta3])
     q[~reachable] = np.nan
     return q
