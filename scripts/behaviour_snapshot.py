@@ -1,0 +1,132 @@
+"""Store or compare the behaviour of every built-in scenario and of ``excavsim reproduce``.
+
+A redesign must not change results. This script records, for every built-in scenario and both
+controller implementations, the run's metrics, its stop and a checksum of every signal (sum, sum
+of absolute values and last value), plus the metrics of ``excavsim reproduce`` (full and quick),
+and compares a new run with the stored copy to a relative tolerance of 1e-12.
+
+    .venv/bin/python scripts/behaviour_snapshot.py --store   # before a redesign
+    .venv/bin/python scripts/behaviour_snapshot.py           # after each step: exit 1 on a change
+
+``tests/test_behaviour_preserved.py`` runs the comparison for the built-in scenarios in the suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import excavsim
+
+BASELINE = Path(__file__).resolve().parent.parent / "tests" / "data" / "behaviour_baseline.json"
+RELATIVE_TOLERANCE = 1e-12
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    return value
+
+
+def run_record(result) -> dict:
+    """Metrics, stop and signal checksums of one result, in plain JSON types."""
+    signals = {}
+    for name in result.names():
+        v = np.asarray(result[name], dtype=float)
+        signals[name] = [float(np.sum(v)), float(np.sum(np.abs(v))), float(v[-1])]
+    stop = (
+        None
+        if result.stop is None
+        else [result.stop.time, result.stop.cause.name, result.stop.where]
+    )
+    return _plain(
+        {"metrics": result.metrics(), "stop": stop, "signals": signals, "ticks": len(result.t)}
+    )
+
+
+def scenario_records(backends=("compiled", "reference")) -> dict:
+    out = {}
+    for name in excavsim.builtin_scenarios():
+        scenario = excavsim.load_scenario(name)
+        for backend in backends:
+            result = excavsim.simulate(scenario, backend=excavsim.Backend(backend))
+            out[f"{name}/{backend}"] = run_record(result)
+    return out
+
+
+def reproduce_records() -> dict:
+    out = {}
+    exe = Path(sys.executable).with_name("excavsim")
+    for mode, flags in (("full", []), ("quick", ["--quick"])):
+        with tempfile.TemporaryDirectory() as tmp:
+            subprocess.run(
+                [str(exe), "reproduce", "--out", tmp, *flags], check=True, stdout=subprocess.DEVNULL
+            )
+            report = json.loads((Path(tmp) / "metrics.json").read_text())
+        out[mode] = _plain(
+            {"runs": report["runs"], "claims": [[c["id"], c["holds"]] for c in report["claims"]]}
+        )
+    return out
+
+
+def differences(stored, new, path="", rtol=RELATIVE_TOLERANCE) -> list[str]:
+    """Where ``new`` differs from ``stored`` (numbers to ``rtol`` relative; keys missing in new)."""
+    found = []
+    if isinstance(stored, dict):
+        if not isinstance(new, dict):
+            return [f"{path}: was a table, now {new!r}"]
+        for key, value in stored.items():
+            if key not in new:
+                found.append(f"{path}/{key}: missing")
+            else:
+                found.extend(differences(value, new[key], f"{path}/{key}", rtol))
+        return found
+    if isinstance(stored, list):
+        if not isinstance(new, list) or len(new) != len(stored):
+            return [f"{path}: {stored!r} -> {new!r}"]
+        for i, (a, b) in enumerate(zip(stored, new, strict=True)):
+            found.extend(differences(a, b, f"{path}[{i}]", rtol))
+        return found
+    if isinstance(stored, float) and isinstance(new, int | float) and not isinstance(new, bool):
+        if abs(new - stored) > rtol * max(abs(stored), abs(new)) and abs(new - stored) > 1e-300:
+            found.append(f"{path}: {stored!r} -> {new!r}")
+        return found
+    if stored != new:
+        found.append(f"{path}: {stored!r} -> {new!r}")
+    return found
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--store", action="store_true", help="write the baseline instead of comparing"
+    )
+    args = parser.parse_args()
+    new = {"scenarios": scenario_records(), "reproduce": reproduce_records()}
+    if args.store:
+        BASELINE.write_text(json.dumps(new, indent=1, sort_keys=True) + "\n")
+        print(f"stored {BASELINE}")
+        return 0
+    stored = json.loads(BASELINE.read_text())
+    found = differences(stored, new)
+    for line in found[:50]:
+        print(line)
+    print(f"{len(found)} differences from {BASELINE.name}")
+    return 1 if found else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
