@@ -28,11 +28,11 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from excavsim import _loop
-from excavsim import closed_loop as sim
+from excavsim.config.scenario import load_scenario
 from excavsim.control import cascade
 from excavsim.model import kinematics, plant
-from excavsim.scenario import load_scenario
+from excavsim.sim import closed_loop as sim
+from excavsim.sim import compiled_loop as compiled_loop
 
 
 def _scipy_loop(setup: sim.Setup) -> np.ndarray:
@@ -75,11 +75,11 @@ def _reproduce_cold() -> float:
 def main(with_reproduce: bool = True) -> dict:
     scenario = load_scenario("paper-levelling")
     setup = sim.build(scenario)
-    _loop.run(setup)  # compile (or load the cache)
+    compiled_loop.run(setup)  # compile (or load the cache)
     loop_times = []
     for _ in range(20):
         t0 = time.perf_counter()
-        states, outputs, status, where, ticks = _loop.run(setup)
+        states, outputs, status, where, ticks = compiled_loop.run(setup)
         loop_times.append(time.perf_counter() - t0)
     full_times = []
     for _ in range(5):

@@ -27,9 +27,10 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from excavsim.machine import Machine
-from excavsim.model import _core, plant
-from excavsim.open_loop import simulate_open_loop
+from excavsim.model import compiled_plant, plant
+from excavsim.model.machine import Machine
+from excavsim.sim.backend import Backend
+from excavsim.sim.open_loop import simulate_open_loop
 
 DURATION = 10.0
 PLANT_STEP = 5e-4
@@ -41,9 +42,9 @@ STEP = np.array([0.5, -0.5, 0.5])  # [V]
 _STARTUP = """
 import time; t0 = time.perf_counter()
 import numpy as np
-from excavsim.machine import Machine
+from excavsim.model.machine import Machine
 from excavsim.model import plant
-from excavsim.open_loop import simulate_open_loop
+from excavsim.sim.open_loop import simulate_open_loop
 m = Machine.load("paper")
 x0 = plant.holding_state(m, np.radians([40.89, -38.38, -92.51]))
 simulate_open_loop(m, np.zeros((2500, 3)), 10.0, initial_state=x0)
@@ -71,7 +72,7 @@ def main() -> dict:
     x0 = plant.holding_state(machine, Q_TASK)
     u = _commands(machine, x0)
     P = plant.compiled_params(machine)
-    E = _core.free_space()
+    E = compiled_plant.free_space()
     n = u.shape[0]
     states = np.zeros((n + 1, plant.STATE_SIZE))
     zeros = np.zeros((n, 2))
@@ -81,11 +82,11 @@ def main() -> dict:
         cold = _startup_seconds(cache)
         warm = _startup_seconds(cache)
 
-    _core.run_open_loop(P, E, x0, u, zeros, zeros, 0.0, PLANT_STEP, n_sub, states)
+    compiled_plant.run_open_loop(P, E, x0, u, zeros, zeros, 0.0, PLANT_STEP, n_sub, states)
     core_times = []
     for _ in range(30):
         t0 = time.perf_counter()
-        _core.run_open_loop(P, E, x0, u, zeros, zeros, 0.0, PLANT_STEP, n_sub, states)
+        compiled_plant.run_open_loop(P, E, x0, u, zeros, zeros, 0.0, PLANT_STEP, n_sub, states)
         core_times.append(time.perf_counter() - t0)
     full_times = []
     for _ in range(10):
@@ -96,9 +97,7 @@ def main() -> dict:
 
     # numpy reference, same fixed-step RK4, over 1 s (scaled to 10 s)
     t0 = time.perf_counter()
-    ref = simulate_open_loop(
-        machine, u[:250], 1.0, initial_state=x0, backend=plant.Backend.REFERENCE
-    )
+    ref = simulate_open_loop(machine, u[:250], 1.0, initial_state=x0, backend=Backend.REFERENCE)
     reference_rk4 = (time.perf_counter() - t0) * DURATION / 1.0
     rk4_gap = max(
         float(np.max(np.abs(ref[f"stroke_{j}"] - result[f"stroke_{j}"][:251])))

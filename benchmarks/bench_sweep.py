@@ -10,9 +10,9 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
   ``--repeats`` rounds (default 5), each round all four timings;
 * the sweep with one worker, in this process, on the first ``--baseline`` runs (default 200);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
-  ``excavsim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
+  ``excavsim.sim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
-* for reference, the kernel alone (``_loop.run`` of one setup, median) and the validation of one
+* for reference, the kernel alone (``compiled_loop.run`` of one setup, median) and the validation of one
   variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s; and the kernel's
   speed with every core running one at once against alone (``core_efficiency``), which bounds
   what any number of processes can gain on this machine.
@@ -33,13 +33,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from excavsim import _loop
-from excavsim.batch import default_workers, sweep
-from excavsim.closed_loop import build, simulate
-from excavsim.model.plant import Backend
-from excavsim.reproduce import run_metrics, windows_for
-from excavsim.scenario import Scenario, load_scenario
-from excavsim.variation import make_plan, parse_axes
+from excavsim.analysis.scoring import run_metrics, windows_for
+from excavsim.config.scenario import Scenario, load_scenario
+from excavsim.sim import compiled_loop as compiled_loop
+from excavsim.sim.backend import Backend
+from excavsim.sim.closed_loop import build, simulate
+from excavsim.study.batch import default_workers, sweep
+from excavsim.study.variation import make_plan, parse_axes
 
 SCENARIO = "paper-levelling"
 SPECS = ["machine.boom.mass=-20%:+20%", "machine.hydraulics.bulk_modulus=-20%:+20%"]
@@ -58,9 +58,9 @@ def _median_time(fn, repeats: int) -> float:
 
 
 def _kernel_seconds(n: int = 60) -> float:
-    """Median seconds of one ``_loop.run`` of paper-levelling in this process (after a warm-up)."""
+    """Median seconds of one ``compiled_loop.run`` of paper-levelling in this process (after a warm-up)."""
     setup = build(load_scenario(SCENARIO))
-    return _median_time(lambda: _loop.run(setup), n)
+    return _median_time(lambda: compiled_loop.run(setup), n)
 
 
 def core_efficiency(cores: int) -> float:
@@ -100,7 +100,7 @@ def main() -> None:
     load_before = os.getloadavg()
 
     setup = build(base)
-    kernel_s = _median_time(lambda: _loop.run(setup), 10)
+    kernel_s = _median_time(lambda: compiled_loop.run(setup), 10)
     template = plan.variants.template
     validate_s = _median_time(lambda: Scenario.from_dict(copy.deepcopy(template)), 10)
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from excavsim import metrics
-from excavsim.closed_loop import simulate
-from excavsim.model.plant import Backend
-from excavsim.reproduce import RunKind, RunSpec, build_scenario
-from excavsim.scenario import load_scenario
+from excavsim.analysis import metrics
+from excavsim.config.scenario import load_scenario
+from excavsim.paper.reproduce import RunKind, RunSpec, build_scenario
+from excavsim.sim.backend import Backend
+from excavsim.sim.closed_loop import simulate
 
 
 def _run(scenario):

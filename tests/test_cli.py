@@ -11,7 +11,7 @@ import tomllib
 import pytest
 
 from excavsim import cli
-from excavsim.scenario import builtin_scenarios, builtin_source
+from excavsim.config.scenario import builtin_scenarios, builtin_source
 
 
 def invoke(capsys, *args):
@@ -149,10 +149,10 @@ def test_invalid_scenario_file_exits_2(capsys, tmp_path):
 
 
 def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypatch):
-    import excavsim.closed_loop
-    from excavsim.result import Stop, StopCause
+    import excavsim.sim.closed_loop
+    from excavsim.model.valid_range import Stop, StopCause
 
-    real = excavsim.closed_loop.simulate
+    real = excavsim.sim.closed_loop.simulate
 
     def stopping(scenario, backend=None):
         r = real(scenario, backend=backend)
@@ -164,7 +164,7 @@ def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypa
             stop=Stop(1.0, StopCause.RELIEF, "arm cylinder rod chamber", "320.8 bar > 320 bar"),
         )
 
-    monkeypatch.setattr(excavsim.closed_loop, "simulate", stopping)
+    monkeypatch.setattr(excavsim.sim.closed_loop, "simulate", stopping)
     code, _, err = invoke(capsys, "run", "step-arm", "--out", str(tmp_path))
     assert code == 1
     assert "simulation stopped at t = 1.0000 s: pressure above relief" in err

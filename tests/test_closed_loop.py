@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from excavsim.closed_loop import simulate
-from excavsim.model.plant import Backend
-from excavsim.scenario import load_scenario
+from excavsim.config.scenario import load_scenario
+from excavsim.sim.backend import Backend
+from excavsim.sim.closed_loop import simulate
 
 
 def _short(name: str, duration: float, **changes):

@@ -10,8 +10,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from excavsim.control import contour
-from excavsim.machine import Machine
 from excavsim.model import kinematics
+from excavsim.model.machine import Machine
 
 P0 = np.array([6.0, 1.5])
 P1 = np.array([4.5, 0.0])

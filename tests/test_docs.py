@@ -35,7 +35,7 @@ def test_every_documented_module_exists():
         "hydraulics",
         "environment",
         "plant",
-        "_core",
+        "compiled_plant",
     ):
         assert (ROOT / "src" / "excavsim" / "model" / f"{module}.py").exists()
         assert module in text

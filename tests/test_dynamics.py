@@ -11,7 +11,6 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from excavsim.machine import Machine
 from excavsim.model.dynamics import (
     acceleration,
     coriolis,
@@ -22,6 +21,7 @@ from excavsim.model.dynamics import (
     potential_energy,
 )
 from excavsim.model.kinematics import forward, jacobian, jacobian_dot
+from excavsim.model.machine import Machine
 
 MACHINE = Machine.load("paper")
 N_REFERENCE_STATES = 200

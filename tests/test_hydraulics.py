@@ -13,7 +13,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import fsolve
 
-from excavsim.machine import Machine
 from excavsim.model import dynamics, kinematics, linkage
 from excavsim.model.hydraulics import (
     Direction,
@@ -36,6 +35,7 @@ from excavsim.model.hydraulics import (
     valve_flows,
     valve_transfer_function,
 )
+from excavsim.model.machine import Machine
 
 MACHINE = Machine.load("paper")
 # Spec section 7: theta(0) = IK(P0, gamma_r) = (40.89, -38.38, -92.51) deg.
@@ -619,8 +619,8 @@ def test_holding_pressures_with_a_meter_out_restriction_pass_the_area_ratio(dire
 
 
 def test_meter_out_ratio_is_optional_and_positive():
-    from excavsim._tomlread import parse_toml
-    from excavsim.machine import MachineError, _resolve
+    from excavsim.files.toml_reader import parse_toml
+    from excavsim.model.machine import MachineError, _resolve
 
     data = parse_toml(_resolve("paper").read_text())
     for j in ("boom", "arm", "bucket"):

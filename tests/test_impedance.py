@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from excavsim.control import impedance
-from excavsim.trajectory import paper_line
+from excavsim.control.trajectory import paper_line
 
 DELTA = 0.004
 F_D = np.array([-5.0, -10.0])  # [N] paper section 4

@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from excavsim.machine import Machine
 from excavsim.model.kinematics import (
     UnreachableError,
     forward,
@@ -19,6 +18,7 @@ from excavsim.model.kinematics import (
     jacobian,
     jacobian_dot,
 )
+from excavsim.model.machine import Machine
 
 MACHINE = Machine.load("paper")
 FD_STEP = 1e-6  # [rad] central differences: truncation ~1e-12, rounding ~1e-10 relative
@@ -204,8 +204,8 @@ def test_forward_3d_lateral_line_uses_cosines():
 
 
 def test_vectorised_inverse_equals_the_scalar_one():
-    from excavsim.machine import Machine
     from excavsim.model import kinematics as km
+    from excavsim.model.machine import Machine
 
     m = Machine.load("paper")
     rng = np.random.default_rng(9)

@@ -20,7 +20,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from excavsim.machine import JOINTS, Machine
 from excavsim.model.linkage import (
     cylinder_length,
     fourbar_points,
@@ -29,6 +28,7 @@ from excavsim.model.linkage import (
     moment_arm_derivative,
     stroke,
 )
+from excavsim.model.machine import JOINTS, Machine
 
 MACHINE = Machine.load("paper")
 Q0 = np.radians([40.89, -38.38, -92.51])  # spec section 7: theta(0) = IK(P0, gamma_r)
@@ -341,8 +341,8 @@ def test_task_strokes_and_moment_arms_match_spec_section9():
 
 
 def test_vectorised_lengths_equal_the_scalar_functions():
-    from excavsim.machine import Machine
     from excavsim.model import linkage as lk
+    from excavsim.model.machine import Machine
 
     m = Machine.load("paper")
     rng = np.random.default_rng(5)

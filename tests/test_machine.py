@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from excavsim.machine import JOINTS, Machine, MachineError, builtin_machines
-from excavsim.units import UNITS
+from excavsim.files.units import UNITS
+from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machines
 
 PAPER_TOML = Path(str(resources.files("excavsim") / "data" / "machines" / "paper.toml"))
 ORIGIN = "variant.toml"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from excavsim import metrics
+from excavsim.analysis import metrics
 
 
 def test_rms_and_mean_of_a_sine_over_whole_periods():

@@ -10,10 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from excavsim.machine import Machine
-from excavsim.model import _core, dynamics, linkage, plant
-from excavsim.open_loop import simulate_open_loop
-from excavsim.result import StopCause
+from excavsim.model import compiled_plant, dynamics, linkage, plant
+from excavsim.model.machine import Machine
+from excavsim.model.valid_range import StopCause
+from excavsim.sim.backend import Backend
+from excavsim.sim.open_loop import simulate_open_loop
 
 Q_TASK = np.radians([40.89, -38.38, -92.51])  # spec section 7: IK of (6, 1.5) m at -90 deg
 
@@ -41,13 +42,13 @@ def test_core_derivative_equals_reference(machine, meter_out):
         machine = machine.replace(meter_out_ratio=meter_out)
     rng = np.random.default_rng(7)
     P = plant.compiled_params(machine)
-    E = _core.free_space()
+    E = compiled_plant.free_space()
     for _ in range(200):
         x = _random_state(machine, rng)
         u = rng.uniform(-12.0, 12.0, 3)
         ref = plant.derivative(machine, x, u)
         fast = np.zeros(18)
-        _core.derivative(P, E, x, u, 0.0, np.zeros(2), np.zeros(2), fast)
+        compiled_plant.derivative(P, E, x, u, 0.0, np.zeros(2), np.zeros(2), fast)
         scale = np.maximum(np.abs(ref), 1e-6)
         assert np.max(np.abs(fast - ref) / scale) < 1e-11
 
@@ -68,7 +69,7 @@ def test_compiled_run_equals_reference_run(machine):
     x0 = plant.holding_state(machine, Q_TASK)
     u = _varying_command(machine, x0)
     fast = simulate_open_loop(machine, u, 2.0, initial_state=x0)
-    slow = simulate_open_loop(machine, u, 2.0, initial_state=x0, backend=plant.Backend.REFERENCE)
+    slow = simulate_open_loop(machine, u, 2.0, initial_state=x0, backend=Backend.REFERENCE)
     assert fast.ok and slow.ok
     for name in fast.names():
         a, b = fast[name], slow[name]
@@ -237,7 +238,9 @@ def test_compiled_outputs_equal_the_model_functions(machine):
         np.empty((n, 3)),
         np.empty((n, 2)),
     )
-    _core.plant_outputs(plant.compiled_params(machine), states, strokes, rates, tip, tip_rate)
+    compiled_plant.plant_outputs(
+        plant.compiled_params(machine), states, strokes, rates, tip, tip_rate
+    )
     for k, x in enumerate(states):
         q, qd = x[plant.THETA], x[plant.THETA_DOT]
         assert np.allclose(strokes[k], linkage.stroke(machine, q), rtol=0, atol=1e-12)
@@ -288,7 +291,7 @@ def test_core_derivative_with_contact_equals_reference(machine, kind):
             xe, xed = rng.normal(5.0, 0.5, 2), rng.normal(0.0, 0.3, 2)
             ref = plant.derivative(machine, x, u, t, contact, xe, xed)
             fast = np.zeros(18)
-            _core.derivative(P, E, x, u, t, xe, xed, fast)
+            compiled_plant.derivative(P, E, x, u, t, xe, xed, fast)
             scale = np.maximum(np.abs(ref), 1e-6)
             assert np.max(np.abs(fast - ref) / scale) < 1e-11
 
@@ -347,6 +350,6 @@ def test_end_stop_angles_are_cached_on_the_geometry_only(machine):
 )
 def test_sines_of_a_nearby_angle_by_rotation_equal_libm(base, step):
     # the RK4 stages take their sines and cosines by rotating those of the step's start
-    s, c = _core._sincos_near(base + step, base, math.sin(base), math.cos(base))
+    s, c = compiled_plant._sincos_near(base + step, base, math.sin(base), math.cos(base))
     assert abs(s - math.sin(base + step)) <= 1e-15
     assert abs(c - math.cos(base + step)) <= 1e-15

@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from excavsim import metrics, plots
-from excavsim.result import Result, Stop, StopCause
+from excavsim.analysis import metrics, scoring
+from excavsim.model.valid_range import Stop, StopCause
+from excavsim.sim.result import Result
+from excavsim.viz import plots
 
 DT = 0.01
 JOINTS = ("boom", "arm", "bucket")
@@ -195,11 +197,11 @@ def test_stroke_step_figures(fig, joint):
 
 
 def test_stroke_step_of_reads_the_step():
-    s = plots.stroke_step_of(step("arm"), "arm")
+    s = scoring.stroke_step_of(step("arm"), "arm")
     assert s.time == pytest.approx(0.5)
     assert (s.initial, s.final) == pytest.approx((0.4, 0.42))
     with pytest.raises(ValueError, match="no step"):
-        plots.stroke_step_of(step("arm"), "boom")
+        scoring.stroke_step_of(step("arm"), "boom")
 
 
 def test_a_stopped_run_is_marked():

@@ -9,8 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from excavsim import reproduce as rep
-from excavsim.result import Result, Stop, StopCause
+from excavsim.analysis import scoring
+from excavsim.model.valid_range import Stop, StopCause
+from excavsim.paper import reproduce as rep
+from excavsim.sim.result import Result
 
 DT = 0.01
 JOINTS = ("boom", "arm", "bucket")
@@ -31,14 +33,14 @@ JOINTS = ("boom", "arm", "bucket")
 )
 def test_force_axis_verdicts(mean, rms, expected):
     desired = (-5.0, -10.0)
-    assert rep.force_axis_verdicts(mean, rms, desired) == expected
+    assert scoring.force_axis_verdicts(mean, rms, desired) == expected
     assert rep.judge_force_tracking(mean, rms, desired) is all(expected)
 
 
 def test_force_thresholds_are_the_spec_ones():
-    assert (rep.FORCE_MEAN_FRACTION, rep.FORCE_RMS_FRACTION) == (0.10, 0.20)
-    assert rep.FULL_WINDOWS.tracking == (1.0, 8.5)
-    assert rep.FULL_WINDOWS.force == (2.0, 8.0)
+    assert (scoring.FORCE_MEAN_FRACTION, scoring.FORCE_RMS_FRACTION) == (0.10, 0.20)
+    assert scoring.FULL_WINDOWS.tracking == (1.0, 8.5)
+    assert scoring.FULL_WINDOWS.force == (2.0, 8.0)
     assert rep.PAPER_WEIGHTS == (0.2, 0.3)
     assert rep.WEIGHT_SCALES == (0.0, 1.0, 2.0, 5.0)
 
@@ -128,7 +130,7 @@ def step(joint, tau, t_end=3.0):
 
 
 def synthetic_runs(comp_lag=0.1, uncomp_lag=0.2, force_error=0.0, npi_tau=0.1, pi_tau=0.3):
-    w = rep.FULL_WINDOWS
+    w = scoring.FULL_WINDOWS
     results = {
         "levelling-compensated": levelling(comp_lag, force_error),
         "levelling-uncompensated": levelling(uncomp_lag, force_error),
@@ -146,12 +148,12 @@ def synthetic_runs(comp_lag=0.1, uncomp_lag=0.2, force_error=0.0, npi_tau=0.1, p
         "step-boom-npi": step("boom", npi_tau),
         "step-boom-pi": step("boom", pi_tau),
     }
-    return results, {k: rep.run_metrics(r, w) for k, r in results.items()}
+    return results, {k: scoring.run_metrics(r, w) for k, r in results.items()}
 
 
 def test_claims_structure_and_passing_verdicts():
     _, runs = synthetic_runs()
-    claims = rep.judge_claims(runs, rep.FULL_WINDOWS, "npi")
+    claims = rep.judge_claims(runs, scoring.FULL_WINDOWS, "npi")
     assert [c.id for c in claims] == list(rep.CLAIM_IDS)
     for c in claims:
         j = c.to_json()
@@ -188,7 +190,7 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
     _, runs = synthetic_runs(
         comp_lag=0.2, uncomp_lag=0.1, force_error=0.15, npi_tau=0.3, pi_tau=0.1
     )
-    force, contour, npi = rep.judge_claims(runs, rep.FULL_WINDOWS)
+    force, contour, npi = rep.judge_claims(runs, scoring.FULL_WINDOWS)
     assert not force.holds and not contour.holds and not npi.holds
     assert force.measured["mean_error_N"] == pytest.approx([-0.75, -1.5])  # 15 % of F_d
     assert "limit 0.5 N" in force.reason and "steady offset" in force.reason
@@ -200,7 +202,7 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
         runs=runs,
         quick=False,
         backend="compiled",
-        windows=rep.FULL_WINDOWS,
+        windows=scoring.FULL_WINDOWS,
         out_dir=None,
     )
     md = rep.claims_markdown(report)
@@ -211,8 +213,10 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
 
 def test_a_stopped_run_cannot_make_a_claim_hold():
     _, runs = synthetic_runs()
-    runs["levelling-compensated"] = rep.run_metrics(levelling(0.1, stop_at=5.0), rep.FULL_WINDOWS)
-    force, contour, _ = rep.judge_claims(runs, rep.FULL_WINDOWS)
+    runs["levelling-compensated"] = scoring.run_metrics(
+        levelling(0.1, stop_at=5.0), scoring.FULL_WINDOWS
+    )
+    force, contour, _ = rep.judge_claims(runs, scoring.FULL_WINDOWS)
     assert not force.holds and "did not cover" in force.reason
     assert not contour.holds and "pressure above relief" in contour.reason
     assert runs["levelling-compensated"]["complete"] is False
@@ -220,7 +224,7 @@ def test_a_stopped_run_cannot_make_a_claim_hold():
 
 def test_quick_report_is_labelled():
     _, runs = synthetic_runs()
-    claims = tuple(rep.judge_claims(runs, rep.FULL_WINDOWS))
+    claims = tuple(rep.judge_claims(runs, scoring.FULL_WINDOWS))
     report = rep.Report(claims, runs, True, "compiled", rep.QUICK_WINDOWS, None)
     md = rep.claims_markdown(report)
     assert "QUICK RUN" in md and "`force-tracking` (quick)" in md
@@ -256,11 +260,11 @@ def test_plan_runs_every_scenario_section_4_needs():
 
 
 def test_windows_follow_the_scenarios():
-    from excavsim.scenario import load_scenario
+    from excavsim.config.scenario import load_scenario
 
-    assert rep.windows_for(load_scenario("paper-levelling")) == rep.FULL_WINDOWS
+    assert scoring.windows_for(load_scenario("paper-levelling")) == scoring.FULL_WINDOWS
     quick = rep.build_scenario(rep.plan(quick=True)[0], quick=True)
-    assert rep.windows_for(quick) == rep.QUICK_WINDOWS
+    assert scoring.windows_for(quick) == rep.QUICK_WINDOWS
     assert quick.timing.duration == rep.QUICK_LEVELLING_DURATION
     # the quick path keeps the paper's peak tip speed: a quarter of the line in a quarter of the time
     full = quick.path_object()
@@ -283,7 +287,7 @@ def test_write_all_is_all_or_nothing(tmp_path):
 
 
 def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
-    import excavsim.closed_loop
+    import excavsim.sim.closed_loop
 
     calls = []
 
@@ -293,7 +297,7 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
             raise RuntimeError("solver exploded")
         return synthetic_runs()[0]["levelling-compensated"]
 
-    monkeypatch.setattr(excavsim.closed_loop, "simulate", failing)
+    monkeypatch.setattr(excavsim.sim.closed_loop, "simulate", failing)
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="solver exploded"):
         rep.reproduce(out, quick=True)
@@ -302,12 +306,12 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
 
 def test_reproduce_pipeline_on_synthetic_runs(tmp_path, monkeypatch):
     """The whole pipeline with the simulator replaced by the synthetic records (fast)."""
-    import excavsim.closed_loop
+    import excavsim.sim.closed_loop
 
     results, _ = synthetic_runs()
     order = iter(rep.plan())
     monkeypatch.setattr(
-        excavsim.closed_loop, "simulate", lambda sc, backend=None: results[next(order).key]
+        excavsim.sim.closed_loop, "simulate", lambda sc, backend=None: results[next(order).key]
     )
     seen = []
     report = rep.reproduce(tmp_path, progress=lambda d, f: seen.append((d, f)))
@@ -321,4 +325,6 @@ def test_reproduce_pipeline_on_synthetic_runs(tmp_path, monkeypatch):
     assert all(c["holds"] for c in data["claims"])
     assert set(data["runs"]) == {s.key for s in rep.plan()}
     assert report.claim("npi-vs-pi").holds
-    assert dataclasses.asdict(rep.FULL_WINDOWS)["tracking"] == tuple(data["windows_s"]["tracking"])
+    assert dataclasses.asdict(scoring.FULL_WINDOWS)["tracking"] == tuple(
+        data["windows_s"]["tracking"]
+    )

@@ -21,11 +21,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from excavsim import scenario as scenario_module
-from excavsim.machine import Machine
-from excavsim.model import kinematics, linkage
-from excavsim.model.environment import Sinusoid, SpringDamper
-from excavsim.scenario import (
+from excavsim.config import scenario as scenario_module
+from excavsim.config.scenario import (
     Architecture,
     ContourSpec,
     PathKind,
@@ -36,8 +33,11 @@ from excavsim.scenario import (
     builtin_source,
     load_scenario,
 )
-from excavsim.trajectory import LinePath, PolylinePath
-from excavsim.units import UNITS
+from excavsim.control.trajectory import LinePath, PolylinePath
+from excavsim.files.units import UNITS
+from excavsim.model import kinematics, linkage
+from excavsim.model.environment import Sinusoid, SpringDamper
+from excavsim.model.machine import Machine
 
 FOLDER = Path(str(resources.files("excavsim") / "data" / "scenarios"))
 MACHINE_TOML = Path(str(resources.files("excavsim") / "data" / "machines" / "paper.toml"))

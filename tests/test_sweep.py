@@ -9,13 +9,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from excavsim import cli
-from excavsim.batch import SweepError, figure_path, sweep
-from excavsim.closed_loop import simulate
-from excavsim.model.plant import Backend
-from excavsim.reproduce import run_metrics, windows_for
-from excavsim.scenario import load_scenario
-from excavsim.sweep_store import manifest_of, parts_dir
-from excavsim.variation import make_plan, parse_axes, parse_grid, parse_random
+from excavsim.analysis.scoring import run_metrics, windows_for
+from excavsim.config.scenario import load_scenario
+from excavsim.sim.backend import Backend
+from excavsim.sim.closed_loop import simulate
+from excavsim.study.batch import SweepError, figure_path, sweep
+from excavsim.study.store import manifest_of, parts_dir
+from excavsim.study.variation import make_plan, parse_axes, parse_grid, parse_random
 
 GAIN = "controller.servo.proportional_gain[1]"
 MASS = "machine.boom.mass"
@@ -371,7 +371,7 @@ def test_the_worked_example_of_the_docs():
 
 
 def test_with_settings_is_a_one_run_grid():
-    from excavsim.variation import with_settings
+    from excavsim.study.variation import with_settings
 
     base = load_scenario("step-arm")
     assert with_settings(base, []) is base

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from excavsim.control import tde
-from excavsim.machine import Machine
+from excavsim.control.trajectory import paper_line
 from excavsim.model import dynamics, kinematics
-from excavsim.trajectory import paper_line
+from excavsim.model.machine import Machine
 
 DELTA = 0.004
 OMEGA_H = 1.0  # [rad/s] frequency of the known disturbance H(t) = h0 + h1 sin(omega t)

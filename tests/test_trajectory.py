@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from excavsim.control import contour
-from excavsim.trajectory import LinePath, PolylinePath, paper_line, quintic_time_law
+from excavsim.control.trajectory import LinePath, PolylinePath, paper_line, quintic_time_law
 
 
 def numeric_derivative(f, t, h=1e-6):

@@ -9,13 +9,14 @@ The public API, re-exported here; everything else is reachable through its modul
 (True, 'm')
 """
 
-from excavsim.batch import sweep
-from excavsim.closed_loop import simulate
-from excavsim.machine import Machine, MachineError
-from excavsim.model.plant import Backend
-from excavsim.open_loop import simulate_open_loop
-from excavsim.result import Result, Stop, StopCause
-from excavsim.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from excavsim.config.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from excavsim.model.machine import Machine, MachineError
+from excavsim.model.valid_range import Stop, StopCause
+from excavsim.sim.backend import Backend
+from excavsim.sim.closed_loop import simulate
+from excavsim.sim.open_loop import simulate_open_loop
+from excavsim.sim.result import Result
+from excavsim.study.batch import sweep
 
 __all__ = [
     "Backend",

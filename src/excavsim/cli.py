@@ -90,9 +90,9 @@ def _error(message: object) -> None:
 @contextmanager
 def _bad_input():
     """Turn the library's input errors into :class:`BadInput` (one line, exit 2)."""
-    from excavsim.machine import MachineError
-    from excavsim.scenario import ScenarioError
-    from excavsim.variation import SweepError
+    from excavsim.config.scenario import ScenarioError
+    from excavsim.model.machine import MachineError
+    from excavsim.study.variation import SweepError
 
     try:
         yield
@@ -134,7 +134,7 @@ def reproduce(
     ] = False,
 ) -> None:
     """Run the paper's Section 4: fig05-fig12, claims.md and metrics.json; print the claims."""
-    from excavsim import reproduce as rep
+    from excavsim.paper import reproduce as rep
 
     try:
         _check_out_dir(out)
@@ -247,11 +247,13 @@ def run(
     ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
-    from excavsim.batch import warning_text
-    from excavsim.closed_loop import simulate
-    from excavsim.reproduce import default_backend, jsonable, run_metrics, windows_for
-    from excavsim.scenario import load_scenario
-    from excavsim.variation import with_settings
+    from excavsim.analysis.scoring import run_metrics, windows_for
+    from excavsim.config.scenario import load_scenario
+    from excavsim.files.jsonable import jsonable
+    from excavsim.sim.backend import default_backend
+    from excavsim.sim.closed_loop import simulate
+    from excavsim.study.batch import warning_text
+    from excavsim.study.variation import with_settings
 
     try:
         with _bad_input():
@@ -290,7 +292,7 @@ def run(
     _write_json(metrics_path, jsonable(m))
     written = [signals, metrics_path]
     if figure:
-        from excavsim import plots
+        from excavsim.viz import plots
 
         written.append(plots.save(plots.overview(result), out_dir / f"overview{suffix}.png"))
     table = Table(title=f"{sc.name}" + ("" if result.ok else " (STOPPED)"))
@@ -313,7 +315,7 @@ def _sweep_rows(table, elapsed_s: float, ran: int) -> list[tuple[str, str]]:
     """The few lines worth printing after a sweep: counts, why runs stopped, headline metrics."""
     import numpy as np
 
-    from excavsim.sweep_plots import headline_metrics
+    from excavsim.study.figures import headline_metrics
 
     status = table.column("status").to_pylist()
     rate = f", {ran / elapsed_s:.1f} runs/s" if ran else ""
@@ -397,9 +399,9 @@ def sweep(
     """Run a grid or random samples of a scenario in parallel; one table row per run."""
     import time
 
-    from excavsim import batch as sw
-    from excavsim.scenario import load_scenario
-    from excavsim.variation import with_settings
+    from excavsim.config.scenario import load_scenario
+    from excavsim.study import batch as sw
+    from excavsim.study.variation import with_settings
 
     state: dict = {}
     client = None
@@ -472,7 +474,7 @@ def sweep(
 @app.command()
 def scenarios() -> None:
     """List the built-in scenarios with their descriptions."""
-    from excavsim.scenario import ScenarioError, builtin_scenarios, load_scenario
+    from excavsim.config.scenario import ScenarioError, builtin_scenarios, load_scenario
 
     table = Table(title="Built-in scenarios (excavsim show NAME prints one)")
     table.add_column("name")
@@ -489,7 +491,7 @@ def scenarios() -> None:
 @app.command()
 def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")]) -> None:
     """Print a built-in scenario's TOML, to copy and edit."""
-    from excavsim.scenario import builtin_source
+    from excavsim.config.scenario import builtin_source
 
     try:
         with _bad_input():

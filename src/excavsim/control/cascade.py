@@ -32,9 +32,9 @@ from typing import NamedTuple
 import numpy as np
 
 from excavsim.control import contour, impedance, servo, tde
-from excavsim.machine import Machine
 from excavsim.model import dynamics, kinematics, linkage
 from excavsim.model.environment import ContactModel
+from excavsim.model.machine import Machine
 
 
 class Architecture(enum.Enum):

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:
-    from excavsim.machine import Machine
+    from excavsim.model.machine import Machine
 
 
 @dataclass(frozen=True, eq=False)

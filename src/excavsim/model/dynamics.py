@@ -21,11 +21,14 @@ against pinocchio, MuJoCo, the kinetic and potential energies and the Christoffe
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.machine import Machine
 from excavsim.model.kinematics import jacobian
+
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
 
 
 def _joint_vector(value, name: str) -> np.ndarray:

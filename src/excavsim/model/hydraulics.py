@@ -8,7 +8,7 @@ linear transfer functions (Eqs. 11-14) are provided for analysis and gain design
 natural frequency of the two-chamber model.
 
 Every function works element-wise on arrays of shape (3,) ordered (boom, arm, bucket), the order of
-the per-joint fields of :class:`~excavsim.machine.Machine`; leading batch axes broadcast.
+the per-joint fields of :class:`~excavsim.model.machine.Machine`; leading batch axes broadcast.
 
 Corrections of the paper [C] and assumptions [A] (see ``docs/parts/hydraulics_environment.md``):
 
@@ -34,8 +34,11 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from excavsim.machine import JOINTS, Machine
 from excavsim.model import dynamics, linkage
+from excavsim.model.joints import JOINTS
+
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
 
 if TYPE_CHECKING:  # python-control is imported where a transfer function is built (slow import)
     import control

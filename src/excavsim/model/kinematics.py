@@ -14,10 +14,13 @@ inverse, the Jacobian and its time derivative.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.machine import Machine
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
+
 
 # |c2| may exceed 1 by rounding alone when the wrist is exactly at full stretch or fold.
 _REACH_ROUNDING = 1e-12

@@ -15,10 +15,14 @@ ordered (boom, arm, bucket).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.machine import JOINTS, Machine
+from excavsim.model.joints import JOINTS
+
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
 
 _FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
 

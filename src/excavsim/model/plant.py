@@ -18,38 +18,34 @@ The equations: rigid-body dynamics (Eq. 3), cylinder force (Eq. 9), two-chamber 
 in two-chamber form), critical-centre valve, spool (Eqs. 5, 10), contact (Eq. 24).
 
 Two implementations of the same derivative: :func:`derivative` composes the readable model
-modules (kinematics, dynamics, linkage, hydraulics); :mod:`excavsim.model._core` is the scalar numba
+modules (kinematics, dynamics, linkage, hydraulics); :mod:`excavsim.model.compiled_plant` is the scalar numba
 twin used for speed. Both are integrated by fixed-step RK4 with the valve command held over each
 control period (``control_period = n_sub * plant_step``).
 """
 
 from __future__ import annotations
 
-import enum
 import math
 from collections.abc import Callable
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.machine import JOINTS, Machine
-from excavsim.model import _core, dynamics, hydraulics, kinematics, linkage
-from excavsim.result import Stop, StopCause
+from excavsim.model import compiled_plant, dynamics, hydraulics, kinematics, linkage
+from excavsim.model.joints import JOINTS
+from excavsim.model.valid_range import Stop, StopCause
 
-STATE_SIZE = _core.STATE_SIZE
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
+
+STATE_SIZE = compiled_plant.STATE_SIZE
 THETA = slice(0, 3)
 THETA_DOT = slice(3, 6)
 P_HEAD = slice(6, 9)
 P_ROD = slice(9, 12)
 SPOOL = slice(12, 15)
 SPOOL_RATE = slice(15, 18)
-
-
-class Backend(enum.Enum):
-    """Which implementation integrates the plant."""
-
-    COMPILED = "compiled"  # numba core, the default
-    REFERENCE = "reference"  # plain numpy, readable, slow
 
 
 def pack_state(
@@ -201,7 +197,7 @@ def _bisect(f: Callable[[float], float], a: float, fa: float, b: float) -> float
 
 @lru_cache(maxsize=64)
 def _compiled(machine: Machine) -> np.ndarray:
-    return _core.core_params(machine, end_stop_angles(machine))
+    return compiled_plant.core_params(machine, end_stop_angles(machine))
 
 
 def compiled_params(machine: Machine) -> np.ndarray:
@@ -210,8 +206,8 @@ def compiled_params(machine: Machine) -> np.ndarray:
 
 
 _CYLINDER_END = {
-    _core.END_STOP_LOW: "stroke 0 (fully retracted)",
-    _core.END_STOP_HIGH: "stroke S (fully extended)",
+    compiled_plant.END_STOP_LOW: "stroke 0 (fully retracted)",
+    compiled_plant.END_STOP_HIGH: "stroke S (fully extended)",
 }
 
 
@@ -219,16 +215,16 @@ def stop_from_status(
     machine: Machine, status: int, where: int, time: float, x: np.ndarray
 ) -> Stop | None:
     """Translate a core status code into a :class:`Stop` (``None`` for OK)."""
-    if status == _core.OK:
+    if status == compiled_plant.OK:
         return None
-    if status == _core.UNREACHABLE:
+    if status == compiled_plant.UNREACHABLE:
         return Stop(
             time,
             StopCause.UNREACHABLE,
             "the controller's tip command",
             "inverse kinematics has no solution",
         )
-    if status == _core.NON_FINITE:
+    if status == compiled_plant.NON_FINITE:
         return Stop(
             time, StopCause.NON_FINITE, f"state component {where}", "NaN or Inf in the state"
         )
@@ -240,7 +236,9 @@ def stop_from_status(
             f"{joint} cylinder at {_CYLINDER_END[status]}",
             f"theta = {math.degrees(x[where]):.2f} deg",
         )
-    chamber, index = ("head", 6 + where) if status == _core.RELIEF_HEAD else ("rod", 9 + where)
+    chamber, index = (
+        ("head", 6 + where) if status == compiled_plant.RELIEF_HEAD else ("rod", 9 + where)
+    )
     return Stop(
         time,
         StopCause.RELIEF,
@@ -266,6 +264,6 @@ def contact_params(contact) -> np.ndarray:
     from excavsim.model.environment import FreeSpace
 
     if contact is None or isinstance(contact, FreeSpace):
-        return _core.free_space()
+        return compiled_plant.free_space()
     c = contact.coefficients()
-    return _core.contact_params(tuple(c.stiffness), tuple(c.damping), c.unilateral)
+    return compiled_plant.contact_params(tuple(c.stiffness), tuple(c.damping), c.unilateral)

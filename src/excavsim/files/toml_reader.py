@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.units import UNITS, to_si
+from excavsim.files.units import UNITS, to_si
 
 # Sign rules of a quantity: "+" strictly positive, "0+" not negative, "" any finite value.
 POSITIVE, NON_NEGATIVE, ANY = "+", "0+", ""

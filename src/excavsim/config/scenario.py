@@ -4,7 +4,7 @@ A scenario file (see ``data/scenarios/*.toml`` and ``docs/parts/scenarios.md``) 
 the timing, the task (a tip path or a stroke step), the environment, the desired force and the
 controller. Every quantity is written ``{ value = ..., unit = "..." }`` (``source = "..."`` is
 optional in user files; the built-ins give one for every non-obvious value) and converted to SI
-once, by the same reader as the machine files (:mod:`excavsim._tomlread`). Switches are enums.
+once, by the same reader as the machine files (:mod:`excavsim.files.toml_reader`). Switches are enums.
 
 Everything that can be known before a run is checked when the file is read, with one line naming
 the dotted key: types, units, signs, vector lengths, the timing rules, and that the task fits the
@@ -35,13 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
 from excavsim.control.cascade import Architecture
-from excavsim.machine import JOINTS, Machine, MachineError, builtin_machines
+from excavsim.control.trajectory import LinePath, PolylinePath
+from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
+from excavsim.files.units import UNITS
 from excavsim.model import kinematics, linkage
 from excavsim.model.environment import Sinusoid, SpringDamper
-from excavsim.trajectory import LinePath, PolylinePath
-from excavsim.units import UNITS
+from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machines
 
 # Tip-path samples for the reach check: each segment at this spacing or finer [m].
 _SAMPLE_SPACING = 0.01
@@ -433,7 +433,7 @@ class Scenario:
 
     # ------------------------------------------------------------------ objects for a run
     def path_object(self) -> LinePath | PolylinePath | None:
-        """The reference path with its time law (:mod:`excavsim.trajectory`); None for a stroke
+        """The reference path with its time law (:mod:`excavsim.control.trajectory`); None for a stroke
         step, which has no tip path."""
         p = self.path
         if p.kind is PathKind.LINE:

@@ -16,8 +16,9 @@ import numba as nb
 import numpy as np
 
 from excavsim.control import cascade
-from excavsim.model import _core
-from excavsim.model._core import (
+from excavsim.control.tick_outputs import TICK_OUTPUTS
+from excavsim.model import compiled_plant
+from excavsim.model.compiled_plant import (
     AREA_HEAD,
     AREA_ROD,
     LENGTH_MIN,
@@ -78,7 +79,7 @@ assert (
 )  # _tde blocks
 assert S_FF_Q2 == S_FF_Q1 + 3 and S_FF_TAU == S_FF_Q1 + 6 and S_FF_TAUE == S_FF_Q1 + 9
 
-N_OUT = 24  # len(closed_loop.OUTPUT_COLUMNS), checked in run()
+N_OUT = TICK_OUTPUTS.size
 
 
 def pack_controller(params: cascade.CascadeParams, n_sub: int) -> np.ndarray:
@@ -134,7 +135,7 @@ def initial_memory(state: cascade.CascadeState) -> np.ndarray:
     return S
 
 
-# no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model._core)
+# no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model.compiled_plant)
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
@@ -279,12 +280,12 @@ def moment_arm_derivative(P, q, out):
     s2, co2 = math.sin(ph2), math.cos(ph2)
     trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
     for i in range(2):
-        ln, r = _core._triangle(P, i, trig[i][0], trig[i][1])
+        ln, r = compiled_plant._triangle(P, i, trig[i][0], trig[i][1])
         # dr/dtheta = (a b cos(psi) - r^2) / L, with a b cos(psi) = (a^2 + b^2 - L^2) / 2
         out[i] = (0.5 * (P[TRI_A2B2 + i] - ln * ln) - r * r) / ln
     h = 1e-6  # same step as linkage.moment_arm_derivative
-    _, r_plus = _core.bucket_length_and_arm(P, math.cos(q[2] + h), math.sin(q[2] + h))
-    _, r_minus = _core.bucket_length_and_arm(P, math.cos(q[2] - h), math.sin(q[2] - h))
+    _, r_plus = compiled_plant.bucket_length_and_arm(P, math.cos(q[2] + h), math.sin(q[2] + h))
+    _, r_minus = compiled_plant.bucket_length_and_arm(P, math.cos(q[2] - h), math.sin(q[2] - h))
     out[2] = (r_plus - r_minus) / (2.0 * h)
 
 
@@ -294,10 +295,10 @@ def _model_force(E, t, tip, tip_rate, xe, xed, out):
     """Contact force (Eq. 24) at the reference model's tip (pose ``tip``, velocity ``tip_rate``)."""
     out[0] = 0.0
     out[1] = 0.0
-    if E[_core.C_ACTIVE] == 0.0:
+    if E[compiled_plant.C_ACTIVE] == 0.0:
         return
-    kx, ky, bx, by = _core.contact_coefficients(E, t)
-    out[0], out[1] = _core._spring_damper(
+    kx, ky, bx, by = compiled_plant.contact_coefficients(E, t)
+    out[0], out[1] = compiled_plant._spring_damper(
         E, kx, ky, bx, by, tip[0], tip[1], tip_rate[0], tip_rate[1], xe, xed
     )
 
@@ -334,11 +335,11 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
                     tmp[i] = x[i] + c * h * k[stage - 1, i]
             for i in range(2):
                 xe[i] = xe0[i] + xed[i] * (ts - t0)
-            kx, ky, bx, by = _core.contact_coefficients(E, ts)
+            kx, ky, bx, by = compiled_plant.contact_coefficients(E, ts)
             p1 = tmp[0]
             p2 = tmp[0] + tmp[1]
             p3 = p2 + tmp[2]
-            a1, a2, a3 = _core.rigid_acceleration(
+            a1, a2, a3 = compiled_plant.rigid_acceleration(
                 P,
                 E,
                 math.sin(p1),
@@ -474,7 +475,7 @@ def controller_step(
     length = W[0]
     arm = W[1]
     arm_now = W[29]  # the moment arms at q, kept (arm is reused below)
-    _core.cylinder_geometry(P, q, length, arm_now)
+    compiled_plant.cylinder_geometry(P, q, length, arm_now)
     stroke = W[2]
     for i in range(3):
         stroke[i] = length[i] - P[LENGTH_MIN + i]
@@ -580,12 +581,12 @@ def controller_step(
     joint_ref[1] = q_c[1] + (-J[1, 0] * r0 + J[0, 0] * r1) / det
     joint_ref[2] = q_c[2]
     # stroke references
-    _core.cylinder_geometry(P, joint_ref, length, arm)
+    compiled_plant.cylinder_geometry(P, joint_ref, length, arm)
     stroke_ref = W[22]
     for i in range(3):
         stroke_ref[i] = length[i] - P[LENGTH_MIN + i]
     arm_c = W[23]
-    _core.cylinder_geometry(P, q_c, length, arm_c)
+    compiled_plant.cylinder_geometry(P, q_c, length, arm_c)
     dr = W[24]
     moment_arm_derivative(P, q_c, dr)
     stroke_rate = W[25]
@@ -655,11 +656,11 @@ def run_closed_loop(
     allocates them, so nothing here needs numba's runtime).
     """
     n = t.shape[0]
-    _core.store_row(states, 0, x)
+    compiled_plant.store_row(states, 0, x)
     h = C[PLANT_STEP]
     n_sub = int(C[N_SUB])
     for k in range(n):
-        _core.contact_force(P, E, x, t[k], env_pos[k], env_vel[k], force)
+        compiled_plant.contact_force(P, E, x, t[k], env_pos[k], env_vel[k], force)
         ok = controller_step(
             P,
             E,
@@ -684,21 +685,21 @@ def run_closed_loop(
             MW,
         )
         if not ok:
-            _core.store_row(states, k + 1, x)
-            return _core.UNREACHABLE, -1, k + 1
+            compiled_plant.store_row(states, k + 1, x)
+            return compiled_plant.UNREACHABLE, -1, k + 1
         for i in range(3):  # a C-contiguous command: the plant core is compiled for that layout
             u[i] = outputs[k, i]
-        status, where, _ = _core.rk4_advance(
+        status, where, _ = compiled_plant.rk4_advance(
             P, E, x, u, t[k], h, n_sub, env_pos[k], env_vel[k], work
         )
-        _core.store_row(states, k + 1, x)
-        if status != _core.OK:
+        compiled_plant.store_row(states, k + 1, x)
+        if status != compiled_plant.OK:
             return status, where, k + 1
-    return _core.OK, -1, n
+    return compiled_plant.OK, -1, n
 
 
 def run(setup):
-    """Run a :class:`excavsim.closed_loop.Setup` with the compiled loop; same returns as run_reference."""
+    """Run a :class:`excavsim.sim.closed_loop.Setup` with the compiled loop; same returns as run_reference."""
     from excavsim.model import plant
 
     params = setup.params
@@ -707,9 +708,6 @@ def run(setup):
     C = pack_controller(params, setup.n_sub)
     S = initial_memory(state)
     n = len(setup.t)
-    from excavsim.closed_loop import OUTPUT_COLUMNS
-
-    assert len(OUTPUT_COLUMNS) == N_OUT
     states = np.zeros((n + 1, plant.STATE_SIZE))
     outputs = np.full((n, N_OUT), np.nan)
     f = np.ascontiguousarray

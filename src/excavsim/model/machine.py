@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from excavsim._tomlread import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
-
-JOINTS = ("boom", "arm", "bucket")
+from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
+from excavsim.model.joints import JOINTS
+from excavsim.model.linkage import cylinder_lengths, geometry_key
 
 
 class MachineError(ValueError):
@@ -399,8 +399,6 @@ class Machine:
         stroke gives one angle, which :func:`~excavsim.model.linkage.joint_angle` relies on). Raises
         :class:`MachineError` naming the joint, the angle and the stroke found there.
         """
-        from excavsim.model.linkage import cylinder_lengths, geometry_key  # needs a Machine
-
         key = (geometry_key(self), self.joint_min.tobytes(), self.joint_max.tobytes(), samples)
         if key in _STROKES_CHECKED:  # a geometry passes or fails whatever the masses or hydraulics
             return

@@ -2,7 +2,7 @@
 
 ::
 
-    from excavsim.batch import sweep
+    from excavsim.study.batch import sweep
 
     table = sweep("paper-levelling", vary=["controller.servo.proportional_gain[1]=100:220:7"])
     table = sweep(
@@ -11,18 +11,18 @@
         samples=1000, seed=1, out="out/robust/results.parquet",
     )
 
-The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.variation`. Each run is
-validated like a file, simulated with the compiled closed loop (:func:`excavsim.closed_loop.simulate`,
-no Python per step) and scored by :func:`excavsim.reproduce.run_metrics`. A row holds the run id,
+The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.study.variation`. Each run is
+validated like a file, simulated with the compiled closed loop (:func:`excavsim.sim.closed_loop.simulate`,
+no Python per step) and scored by :func:`excavsim.analysis.scoring.run_metrics`. A row holds the run id,
 its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
 not a valid scenario), the reason, its warnings, the varied values, the seed and every metric, flattened to
 dotted column names (``tracking_error_rms_mm.norm``, ``force.model.scoring.mean_error_N[1]``).
 
 Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default; one
 worker runs in this process) or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a
-scheduler address). With ``out`` every finished chunk is written at once (:mod:`excavsim.sweep_store`),
+scheduler address). With ``out`` every finished chunk is written at once (:mod:`excavsim.study.store`),
 so an interrupted sweep keeps its chunks and ``resume=True`` runs only the missing ones; the merged
-table and its summary figure (:mod:`excavsim.sweep_plots`) are written beside each other.
+table and its summary figure (:mod:`excavsim.study.figures`) are written beside each other.
 
 Why processes and not threads: the kernel releases the GIL, but each run also has ~4 ms of Python
 (its variant, setup, signals and metrics) beside ~12.5 ms in the kernel; threads measured no
@@ -47,8 +47,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from excavsim.scenario import Scenario, ScenarioError, load_scenario
-from excavsim.variation import Plan, SweepError, Variants, make_plan, parse_axes
+from excavsim.config.scenario import Scenario, ScenarioError, load_scenario
+from excavsim.study.variation import Plan, SweepError, Variants, make_plan, parse_axes
 
 if TYPE_CHECKING:  # pyarrow is the parent's (tables); a worker process never imports it
     import pyarrow as pa
@@ -80,9 +80,9 @@ def _flatten(value: Any, prefix: str, out: dict) -> None:
 
 def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[Any]) -> dict:
     """One run of a sweep: build the variant, simulate it (compiled), score it; its row."""
-    from excavsim.closed_loop import simulate
-    from excavsim.model.plant import Backend
-    from excavsim.reproduce import run_metrics, windows_for
+    from excavsim.analysis.scoring import run_metrics, windows_for
+    from excavsim.sim.backend import Backend
+    from excavsim.sim.closed_loop import simulate
 
     row: dict[str, Any] = {"run_id": run_id, "status": "complete", "reason": None}
     row.update(warnings=None, stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)
@@ -284,7 +284,7 @@ def sweep(
     ----------
     scenario : a built-in name, a scenario file, or a :class:`Scenario`
     vary : grid axes, ``["KEY=LO:HI:N", "KEY=V1,V2"]`` or ``{KEY: "LO:HI:N" or [values]}``;
-        combined as a Cartesian product (:mod:`excavsim.variation`)
+        combined as a Cartesian product (:mod:`excavsim.study.variation`)
     random : random axes, ``["KEY=LO:HI", "KEY=normal:MEAN:SD", "KEY=-20%:+20%"]``; not with ``vary``
     samples : number of random runs; ``seed`` (default 0) seeds them
     workers : local worker processes (default: every core); 1 runs in this process
@@ -317,7 +317,7 @@ def sweep(
         raise SweepError(f"--chunk-size {chunk_size}: must be a whole number >= 1")
     if resume and out is None:
         raise SweepError("resume needs out, the results file of the sweep to continue")
-    from excavsim.sweep_store import ChunkStore
+    from excavsim.study.store import ChunkStore
 
     manifest = _manifest(plan, base)
     if out is not None and figure_path(out) == Path(out):
@@ -354,7 +354,9 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
         executor = _executor(client, n_workers, len(todo), size)
         if out is not None and figure and not isinstance(executor, _Serial):
             # matplotlib's import (~0.3 s) while the workers run, not after the last run
-            threading.Thread(target=importlib.import_module, args=("excavsim.sweep_plots",)).start()
+            threading.Thread(
+                target=importlib.import_module, args=("excavsim.study.figures",)
+            ).start()
         args = (plan.variants, plan.seed)
         futures: list = []
         try:
@@ -396,15 +398,15 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
 
 def _finish(store, rows, manifest, units, out, figure) -> pa.Table:
     """The merged table (written to ``out`` with its figure when given)."""
-    from excavsim.sweep_store import rows_to_table, with_metadata
+    from excavsim.study.store import rows_to_table, with_metadata
 
     if store is not None:
         table = store.merge(units)
     else:
         table = with_metadata(rows_to_table(rows), manifest, units)
     if out is not None and figure:
-        from excavsim import plots
-        from excavsim.sweep_plots import summary_figure
+        from excavsim.study.figures import summary_figure
+        from excavsim.viz import plots
 
         plots.save(summary_figure(table), figure_path(out))
     return table

@@ -42,8 +42,8 @@ from typing import Any
 
 import numpy as np
 
-from excavsim._tomlread import copy_tree, parse_toml
-from excavsim.scenario import Scenario
+from excavsim.config.scenario import Scenario
+from excavsim.files.toml_reader import copy_tree, parse_toml
 
 
 class SweepError(ValueError):

@@ -1,7 +1,7 @@
 """The paper's figures (Figs. 5-12), and one run at a glance (:func:`overview`, the figure of
 ``excavsim run``), drawn from simulation Results, kept apart from simulation.
 
-Every function takes :class:`~excavsim.result.Result` objects and returns a matplotlib
+Every function takes :class:`~excavsim.sim.result.Result` objects and returns a matplotlib
 :class:`~matplotlib.figure.Figure`; nothing here runs a simulation or touches pyplot's global state
 (figures are built on the Agg canvas directly, so any process, headless or not, can call them).
 :func:`save` writes a figure atomically.
@@ -23,15 +23,16 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from excavsim import metrics
-from excavsim.result import Result
+from excavsim.analysis import metrics
+from excavsim.analysis.scoring import stroke_step_of
+from excavsim.sim.result import Result
 
 #: Contour and tracking errors are scored on this window [s] (spec section 8).
 TRACKING_WINDOW = (1.0, 8.5)
@@ -359,24 +360,6 @@ def fig10(with_comp: Result, without_comp: Result, labels=DEFAULT_LABELS, window
 
 
 # --- Figs. 11 and 12: stroke steps, nonlinear PI vs linear PI ---------------------------------
-
-
-class StrokeStep(NamedTuple):
-    """A stroke step read from a Result: when, from where to where [s, m, m]."""
-
-    time: float
-    initial: float
-    final: float
-
-
-def stroke_step_of(result: Result, joint: str) -> StrokeStep:
-    """The step in ``stroke_ref_<joint>``: its time (first change), initial and final value."""
-    ref = np.asarray(result[f"stroke_ref_{joint}"], dtype=float)
-    changed = np.nonzero(np.abs(ref - ref[0]) > 1e-12)[0]
-    if changed.size == 0:
-        raise ValueError(f"{_scenario(result)}: stroke_ref_{joint} has no step")
-    k = int(changed[0])
-    return StrokeStep(float(result.t[k]), float(ref[0]), float(ref[-1]))
 
 
 def stroke_step(

@@ -21,11 +21,14 @@ Where the speed comes from (docs/model.md lists what was tried and did not help)
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
 
-from excavsim.machine import Machine
+if TYPE_CHECKING:  # a type only: the machine module imports the model
+    from excavsim.model.machine import Machine
+
 
 STATE_SIZE = 18
 

@@ -6,7 +6,7 @@ edge at its value, a metric the run never reached (an infinite settling time) a 
 the top edge. Random samples: the distribution of each headline metric over the runs that
 completed, with its median and 5-95 % range. Headline metrics: the RMS contour and tracking errors
 and the judged force's RMS error (x, y) of a levelling task; the settling times and overshoot of a
-stroke step. Built on the Agg canvas like :mod:`excavsim.plots` (save it with ``plots.save``).
+stroke step. Built on the Agg canvas like :mod:`excavsim.viz.plots` (save it with ``plots.save``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import blended_transform_factory
 
-from excavsim.sweep_store import manifest_of
+from excavsim.study.store import manifest_of
 
 _STOPPED = {"marker": "x", "color": "tab:red", "linestyle": "none", "clip_on": False}
 _UNREACHED = {"marker": "^", "color": "tab:gray", "linestyle": "none", "clip_on": False}

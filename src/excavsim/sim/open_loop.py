@@ -1,4 +1,4 @@
-"""Open-loop simulation: valve commands over time in, a :class:`~excavsim.result.Result` out.
+"""Open-loop simulation: valve commands over time in, a :class:`~excavsim.sim.result.Result` out.
 
 The command is held over each control period ``control_period`` (zero-order hold, as a digital
 controller would), and the plant advances in ``n_sub = control_period / plant_step`` RK4 steps.
@@ -11,9 +11,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from excavsim.machine import JOINTS, Machine
-from excavsim.model import _core, plant
-from excavsim.result import Result
+from excavsim.model import compiled_plant, plant
+from excavsim.model.machine import JOINTS, Machine
+from excavsim.sim.backend import Backend
+from excavsim.sim.result import Result
 
 Commands = np.ndarray | Callable[[float], np.ndarray]
 
@@ -43,7 +44,7 @@ def simulate_open_loop(
     control_period: float = 4e-3,
     contact=None,
     env_position: np.ndarray | None = None,
-    backend: plant.Backend = plant.Backend.COMPILED,
+    backend: Backend = Backend.COMPILED,
 ) -> Result:
     """Simulate the plant under valve commands.
 
@@ -56,7 +57,7 @@ def simulate_open_loop(
     pose : (3,) joint angles [rad] for the default initial state; default: mid joint range.
     contact : a contact model (see :mod:`excavsim.model.environment`) or ``None`` for free space;
         ``env_position`` (2,) [m] locates the (fixed) environment.
-    backend : :class:`~excavsim.model.plant.Backend`.
+    backend : :class:`~excavsim.sim.backend.Backend`.
 
     Returns
     -------
@@ -84,9 +85,9 @@ def simulate_open_loop(
     xed = np.zeros((n_ticks, 2))
     params = plant.compiled_params(machine)
     states = np.zeros((n_ticks + 1, plant.STATE_SIZE))
-    if backend is plant.Backend.COMPILED:
+    if backend is Backend.COMPILED:
         cp = plant.contact_params(contact)
-        status, where, ticks, _ = _core.run_open_loop(
+        status, where, ticks, _ = compiled_plant.run_open_loop(
             params, cp, x0, u, xe, xed, 0.0, plant_step, n_sub, states
         )
     else:
@@ -127,7 +128,7 @@ def _command_table(commands: Commands, t_ticks: np.ndarray) -> np.ndarray:
 
 
 def _run_reference(machine, params, x0, u, xe, contact, h, n_sub, states):
-    """The same loop as ``_core.run_open_loop`` with the numpy reference derivative."""
+    """The same loop as ``compiled_plant.run_open_loop`` with the numpy reference derivative."""
     x = x0.copy()
     states[0] = x
     zero = np.zeros(2)
@@ -139,12 +140,12 @@ def _run_reference(machine, params, x0, u, xe, contact, h, n_sub, states):
 
         for j in range(n_sub):
             x = plant.rk4_step(f, t0 + j * h, x, h)
-            status, where = _core.check_state.py_func(params, x)
-            if status != _core.OK:
+            status, where = compiled_plant.check_state.py_func(params, x)
+            if status != compiled_plant.OK:
                 states[k + 1] = x
                 return status, where, k + 1
         states[k + 1] = x
-    return _core.OK, -1, u.shape[0]
+    return compiled_plant.OK, -1, u.shape[0]
 
 
 def plant_signals(
@@ -156,7 +157,7 @@ def plant_signals(
     stroke_rates = np.empty((n, 3))
     tip = np.empty((n, 3))
     tip_rate = np.empty((n, 2))
-    _core.plant_outputs(
+    compiled_plant.plant_outputs(
         plant.compiled_params(machine),
         np.ascontiguousarray(states),
         strokes,

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import importlib.util
 import json
 import math
 import os
@@ -38,19 +37,22 @@ from typing import Any
 
 import numpy as np
 
-from excavsim import metrics
-from excavsim.machine import JOINTS
-from excavsim.model.plant import Backend
-from excavsim.result import Result
+from excavsim.analysis.scoring import (
+    FORCE_MEAN_FRACTION,
+    FORCE_RMS_FRACTION,
+    FULL_WINDOWS,
+    Windows,
+    force_axis_verdicts,
+    run_metrics,
+)
+from excavsim.files.jsonable import jsonable
+from excavsim.sim.backend import Backend, default_backend
+from excavsim.sim.result import Result
 
 Progress = Callable[[str, float], None]
 
 # --- Thresholds and windows (spec section 8), fixed before looking at any result ---------------
 
-#: Force tracking has converged on an axis when |mean(F_e - F_d)| < this fraction of |F_d| ...
-FORCE_MEAN_FRACTION = 0.10
-#: ... and RMS(F_e - F_d) < this fraction of |F_d|.
-FORCE_RMS_FRACTION = 0.20
 #: The paper's contour compensation factors (Section 4) [-].
 PAPER_WEIGHTS = (0.2, 0.3)
 #: Scale factors of the W sweep (spec section 8, claim 2) [-].
@@ -63,17 +65,6 @@ SPEC_PROPORTIONAL_GAIN = (100.0, 160.0, 200.0)
 SPEC_INTEGRAL_GAIN = (800.0, 2560.0, 3200.0)
 
 
-@dataclass(frozen=True)
-class Windows:
-    """Scoring windows [s]: contour/tracking, force, and the force after the motion has stopped."""
-
-    tracking: tuple[float, float]
-    force: tuple[float, float]
-    after_motion: tuple[float, float]
-
-
-FULL_WINDOWS = Windows(tracking=(1.0, 8.5), force=(2.0, 8.0), after_motion=(8.5, 10.0))
-
 # Quick mode (CI): the path motion runs over [0.5, 2.5] s on the first quarter of the line, so the
 # reference's peak speed stays the paper's (a quarter of the length in a quarter of the time).
 QUICK_LEVELLING_DURATION = 3.0  # [s]
@@ -81,27 +72,6 @@ QUICK_PATH_END_TIME = 2.5  # [s]
 QUICK_PATH_FRACTION = 0.25  # [-] of the line kept
 QUICK_STEP_DURATION = 1.5  # [s]
 QUICK_WINDOWS = Windows(tracking=(1.0, 2.5), force=(2.0, 3.0), after_motion=(2.5, 3.0))
-
-# How the windows follow from a scenario (``windows_for``): the spec's W = [1, 8.5] s starts half
-# a second after the motion starts and ends with it; the force is scored from 2 s to 8 s (or the
-# run's end); "after the motion" runs from the path's end to the run's end.
-_TRACKING_DELAY = 0.5  # [s] after the path's start time
-_FORCE_START = 2.0  # [s]
-_FORCE_END = 8.0  # [s]
-
-
-def windows_for(scenario) -> Windows:
-    """Scoring windows of any scenario by the spec's rule; equal to FULL_WINDOWS for the paper's
-    levelling task and to QUICK_WINDOWS for its quick version (tests hold them equal)."""
-    duration = float(scenario.timing.duration)
-    path = scenario.path
-    start, end = float(path.start_time), float(path.end_time)
-    return Windows(
-        tracking=(start + _TRACKING_DELAY, min(end, duration)),
-        force=(_FORCE_START, min(_FORCE_END, duration)),
-        after_motion=(min(end, duration), duration),
-    )
-
 
 CLAIM_IDS = ("force-tracking", "contour-compensation", "npi-vs-pi")
 STATEMENTS = {
@@ -118,14 +88,6 @@ STATEMENTS = {
         "on both the arm and the boom cylinder stroke steps (Figs. 11-12)."
     ),
 }
-
-
-def default_backend() -> Backend:
-    """The backend every run uses: compiled once :mod:`excavsim._loop` exists, else the reference.
-
-    The one place this choice is made (the CLI calls it too).
-    """
-    return Backend.COMPILED if importlib.util.find_spec("excavsim._loop") else Backend.REFERENCE
 
 
 # --- The runs -----------------------------------------------------------------------------------
@@ -240,7 +202,7 @@ def _quick_changes(scenario, kind: RunKind) -> list[tuple[str, object]]:
 
 def build_scenario(spec: RunSpec, quick: bool):
     """The scenario object of one run (built-in, the spec's changes, then the quick shortening)."""
-    from excavsim.scenario import load_scenario
+    from excavsim.config.scenario import load_scenario
 
     scenario = load_scenario(spec.scenario)
     for key, value in spec.changes:
@@ -253,178 +215,7 @@ def build_scenario(spec: RunSpec, quick: bool):
 
 # --- Measurements -------------------------------------------------------------------------------
 
-_MM = 1e3
-
-
-def _clip(window, t: np.ndarray):
-    """``window`` restricted to the record; None when no sample falls inside."""
-    if t.size == 0:
-        return None
-    lo, hi = max(window[0], float(t[0])), min(window[1], float(t[-1]))
-    if hi < lo or not np.any((t >= lo) & (t <= hi)):
-        return None
-    return (lo, hi)
-
-
-def covers(result: Result, window) -> bool:
-    """True when the record reaches the end of ``window`` (up to one and a half ticks)."""
-    t = result.t
-    if t.size < 2:
-        return False
-    return float(t[-1]) >= window[1] - 1.5 * float(t[1] - t[0])
-
-
-def _force_block(t, force, desired, window) -> dict | None:
-    if window is None or not np.all(np.isfinite(force[(t >= window[0]) & (t <= window[1])])):
-        return None
-    stats = metrics.force_error_stats(t, force, desired, window)
-    mean_err = np.atleast_1d(stats.mean).astype(float)
-    rms_err = np.atleast_1d(stats.rms).astype(float)
-    per_axis = force_axis_verdicts(mean_err, rms_err, desired[0])
-    return {
-        "window_s": list(window),
-        "mean_error_N": mean_err.tolist(),
-        "rms_error_N": rms_err.tolist(),
-        "converged": bool(all(per_axis)),
-        "converged_per_axis": {"x": per_axis[0], "y": per_axis[1]},
-    }
-
-
-def levelling_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
-    """Figures of merit of a Cartesian run (JSON-ready; lengths in mm, forces in N).
-
-    Contour, tracking and stroke errors on ``windows.tracking``; force errors on ``windows.force``
-    and on ``windows.after_motion``, for the machine's force and, in the paper architecture, for the
-    reference model's force (the one its force loop closes on).
-    """
-    t = result.t
-    arch = str(result.meta.get("architecture", "hydraulic"))
-    out: dict = {
-        "scenario": result.meta.get("scenario"),
-        "architecture": arch,
-        "complete": result.ok,
-        "stop": None if result.stop is None else result.stop.message,
-        "end_time_s": float(t[-1]) if t.size else 0.0,
-        "covers_tracking_window": covers(result, windows.tracking),
-        "covers_force_window": covers(result, windows.force),
-    }
-    tw = _clip(windows.tracking, t)
-    if tw is not None:
-        ref = np.column_stack([result["ref_x"], result["ref_y"]])
-        tip = np.column_stack([result["tip_x"], result["tip_y"]])
-        track = metrics.tracking_error_rms(t, ref, tip, tw)
-        e = ref - tip
-        chord = ref[-1] - ref[0]
-        if np.hypot(*chord) > 0.0:
-            tangent = chord / np.hypot(*chord)
-        else:
-            tangent = np.array([1.0, 0.0])
-        normal = np.array([-tangent[1], tangent[0]])
-        out["tracking_window_s"] = list(tw)
-        out["contour_error_rms_mm"] = float(metrics.rms(t, result["contour_error"], tw)) * _MM
-        servo = result["servo_contour_error"]
-        out["servo_contour_error_rms_mm"] = float(metrics.rms(t, servo, tw)) * _MM
-        # The command's own distance to the path, n.(P0 - X_c) = eps - n.(X_c - X) (exact on a
-        # line): what the force loop asks for (its penetration F_d/K_e), not a servo error.
-        command = result["contour_error"] - servo
-        out["command_contour_error_rms_mm"] = float(metrics.rms(t, command, tw)) * _MM
-        keep = (t >= tw[0]) & (t <= tw[1])
-        eps = np.where(keep, np.abs(result["contour_error"]), -np.inf)
-        k = int(np.argmax(eps))
-        out["contour_error_max_abs_mm"] = float(eps[k]) * _MM
-        out["contour_error_max_abs_time_s"] = float(t[k])
-        out["tracking_error_rms_mm"] = {
-            "x": float(track.per_axis[0]) * _MM,
-            "y": float(track.per_axis[1]) * _MM,
-            "norm": track.norm * _MM,
-            "along_path": float(metrics.rms(t, e @ tangent, tw)) * _MM,
-            "across_path": float(metrics.rms(t, e @ normal, tw)) * _MM,
-        }
-        strokes = np.column_stack([result[f"stroke_{j}"] for j in JOINTS])
-        stroke_refs = np.column_stack([result[f"stroke_ref_{j}"] for j in JOINTS])
-        stroke_rms = metrics.stroke_error_rms(t, stroke_refs, strokes, tw)
-        out["stroke_error_rms_mm"] = {
-            j: float(v) * _MM for j, v in zip(JOINTS, stroke_rms, strict=True)
-        }
-    desired = np.column_stack([result["desired_force_x"], result["desired_force_y"]])
-    out["desired_force_N"] = desired[0].tolist() if desired.size else None
-    forces = {"machine": np.column_stack([result["force_x"], result["force_y"]])}
-    if arch == "paper":
-        forces["model"] = np.column_stack([result["model_force_x"], result["model_force_y"]])
-    out["force"] = {}
-    for name, force in forces.items():
-        out["force"][name] = {
-            "scoring": _force_block(t, force, desired, _clip(windows.force, t)),
-            "after_motion": _force_block(t, force, desired, _clip(windows.after_motion, t)),
-        }
-    out["judged_force"] = "model" if arch == "paper" else "machine"
-    return out
-
-
-def stepped_joint(result: Result) -> str:
-    """The cylinder whose stroke reference steps."""
-    spans = {j: float(np.ptp(result[f"stroke_ref_{j}"])) for j in JOINTS}
-    joint = max(spans, key=lambda j: spans[j])
-    if spans[joint] == 0.0:
-        raise ValueError("no stroke reference steps in this run")
-    return joint
-
-
-def step_metrics(result: Result, joint: str | None = None) -> dict:
-    """2 % / 5 % settling times [s], overshoot [%] and rise time of a stroke step (JSON-ready)."""
-    from excavsim import (
-        plots,
-    )  # matplotlib is imported only where figures or their helpers are used
-
-    joint = joint or stepped_joint(result)
-    step = plots.stroke_step_of(result, joint)
-    t = result.t
-    y = np.asarray(result[f"stroke_{joint}"], dtype=float)
-    m = metrics.step_response_metrics(t, y, step.initial, step.final, step.time)
-    size = step.final - step.initial
-    after = t >= step.time
-    progress = (y[after] - step.initial) / size
-    t_after = t[after] - step.time
-    reached = np.nonzero(progress >= 0.9)[0]
-    rise = float(t_after[reached[0]]) if reached.size else math.inf
-    # From which side did the response last leave the 2 % band (overshoot or slow creep)?
-    outside = np.nonzero(np.abs(y[after] - step.final) > 0.02 * abs(size))[0]
-    if outside.size:
-        side = "above" if np.sign(size) * (y[after][outside[-1]] - step.final) > 0 else "below"
-    else:
-        side = None
-    return {
-        "scenario": result.meta.get("scenario"),
-        "complete": result.ok,
-        "stop": None if result.stop is None else result.stop.message,
-        "joint": joint,
-        "step_time_s": step.time,
-        "step_mm": size * _MM,
-        "settling_time_2pct_s": m.settling_time_2pct,
-        "settling_time_5pct_s": m.settling_time_5pct,
-        "overshoot_pct": m.overshoot_pct,
-        "rise_time_90pct_s": rise,
-        "last_band_exit": side,
-        "end_time_s": float(t[-1]),
-    }
-
-
-def run_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
-    """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step."""
-    if "contour_error" in result.signals:
-        return levelling_metrics(result, windows)
-    return step_metrics(result)
-
-
 # --- Verdicts (pure functions of the measured numbers) ----------------------------------------
-
-
-def force_axis_verdicts(mean_error, rms_error, desired_force) -> list[bool]:
-    """Per axis: |mean(F_e - F_d)| < 10 % |F_d| and RMS(F_e - F_d) < 20 % |F_d|."""
-    return [
-        bool(abs(m) < FORCE_MEAN_FRACTION * abs(d) and r < FORCE_RMS_FRACTION * abs(d))
-        for m, r, d in zip(mean_error, rms_error, desired_force, strict=True)
-    ]
 
 
 def judge_force_tracking(mean_error, rms_error, desired_force) -> bool:
@@ -794,21 +585,6 @@ class Report:
         }
 
 
-def jsonable(value):
-    """``value`` in plain JSON types; non-finite floats become null (e.g. a settling time never reached)."""
-    if isinstance(value, Mapping):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple | np.ndarray):
-        return [jsonable(v) for v in value]
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    return value
-
-
 def _num(value, digits: int = 3, unit: str = "") -> str:
     """A number for the reports; None or non-finite (a settling time never reached) in words."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
@@ -837,7 +613,7 @@ def claims_markdown(report: Report) -> str:
     lines += [
         f"Backend: {report.backend}. Windows: contour and tracking errors on "
         f"[{w.tracking[0]:g}, {w.tracking[1]:g}] s, force on [{w.force[0]:g}, {w.force[1]:g}] s. "
-        f"Thresholds fixed in `excavsim.reproduce` before any result was seen.",
+        f"Thresholds fixed in `excavsim.paper.reproduce` before any result was seen.",
         "",
         "| claim | verdict | key numbers |",
         "|---|---|---|",
@@ -1042,7 +818,7 @@ def make_figures(
     results: Mapping[str, Result], windows: Windows = FULL_WINDOWS, quick: bool = False
 ) -> dict:
     """fig05 ... fig12 from the runs of :func:`reproduce` (name -> Figure); quick ones say so."""
-    from excavsim import plots
+    from excavsim.viz import plots
 
     comp, uncomp = results["levelling-compensated"], results["levelling-uncompensated"]
     labels = (
@@ -1086,7 +862,7 @@ def reproduce(
 
     Raises whatever a run raises (e.g. ``ScenarioError``); nothing is written then.
     """
-    from excavsim.closed_loop import simulate
+    from excavsim.sim.closed_loop import simulate
 
     start = time.perf_counter()
     out_dir = Path(out_dir)

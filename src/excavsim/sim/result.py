@@ -8,7 +8,6 @@ name first and renamed, so an interrupted export leaves no half-written file.
 from __future__ import annotations
 
 import csv
-import enum
 import os
 import re
 from collections.abc import Mapping
@@ -18,31 +17,7 @@ from typing import Any
 
 import numpy as np
 
-
-class StopCause(enum.Enum):
-    """Why a run left the model's valid range."""
-
-    NON_FINITE = "non-finite state"
-    END_STOP = "cylinder at its end stop"
-    RELIEF = "pressure above relief"
-    UNREACHABLE = "commanded tip pose out of reach"
-
-
-@dataclass(frozen=True)
-class Stop:
-    """Where, when and why a simulation stopped before its end."""
-
-    time: float  # [s]
-    cause: StopCause
-    where: str  # e.g. "boom cylinder, stroke 0" or "arm cylinder head chamber"
-    detail: str = ""
-
-    @property
-    def message(self) -> str:
-        extra = f" ({self.detail})" if self.detail else ""
-        return (
-            f"simulation stopped at t = {self.time:.4f} s: {self.cause.value}: {self.where}{extra}"
-        )
+from excavsim.model.valid_range import Stop
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +55,7 @@ class Result:
         and RMS, stroke RMS errors; stroke-step runs: settling times (2 %, 5 %) and overshoot.
         Units are in the keys (``*_mm``, ``*_N``, ``*_s``, ``*_pct``).
         """
-        from excavsim.reproduce import FULL_WINDOWS, Windows, run_metrics
+        from excavsim.analysis.scoring import FULL_WINDOWS, Windows, run_metrics
 
         windows = self.meta.get("windows")
         return run_metrics(self, Windows(**windows) if windows else FULL_WINDOWS)

@@ -17,14 +17,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from excavsim.control import cascade, impedance, servo, tde
-from excavsim.machine import JOINTS
-from excavsim.model import _core, dynamics, kinematics, linkage, plant
-from excavsim.model.plant import Backend
-from excavsim.open_loop import substeps
-from excavsim.result import Result
+from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
+from excavsim.model import compiled_plant, dynamics, kinematics, linkage, plant
+from excavsim.sim.backend import Backend
+from excavsim.sim.open_loop import substeps
+from excavsim.sim.result import Result
 
 if TYPE_CHECKING:  # the scenario module imports this one's users; a type only
-    from excavsim.scenario import Scenario
+    from excavsim.config.scenario import Scenario
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +50,7 @@ class Setup:
 
 def build(scenario) -> Setup:
     """Derive the controller parameters, references and the initial state of a scenario."""
-    from excavsim.scenario import PathKind, ServoKind
+    from excavsim.config.scenario import PathKind, ServoKind
 
     m = scenario.machine
     timing = scenario.timing
@@ -150,18 +150,6 @@ def _check_tde(machine, path, orientation, tde_params) -> None:
     tde.check_tde_stability(machine, joint_path, tde_params.inertia_estimate)
 
 
-# Per-tick controller outputs recorded by both loops, in this column order.
-OUTPUT_COLUMNS = (
-    [f"u_{j}" for j in JOINTS]
-    + [f"stroke_ref_{j}" for j in JOINTS]
-    + [f"stroke_rate_ref_{j}" for j in JOINTS]
-    + [f"stroke_acc_ref_{j}" for j in JOINTS]
-    + [f"joint_ref_{j}" for j in JOINTS]
-    + ["command_x", "command_y", "servo_contour_error", "adaptive_w_x", "adaptive_w_y"]
-    + ["model_force_x", "model_force_y", "force_x", "force_y"]
-)
-
-
 def run_reference(setup: Setup):
     """The loop with the Python controller (cascade.step) and the compiled plant core.
 
@@ -186,7 +174,7 @@ def run_reference(setup: Setup):
         try:
             out, state = cascade.step(params, state, meas, ref)
         except kinematics.UnreachableError:
-            return states[: k + 2], outputs[: k + 1], _core.UNREACHABLE, -1, k + 1
+            return states[: k + 2], outputs[: k + 1], compiled_plant.UNREACHABLE, -1, k + 1
         outputs[k] = np.concatenate(
             [
                 out.u,
@@ -201,13 +189,13 @@ def run_reference(setup: Setup):
                 force,
             ]
         )
-        status, where, _ = _core.rk4_advance(
+        status, where, _ = compiled_plant.rk4_advance(
             P, E, x, out.u, t, h, setup.n_sub, setup.env_position[k], setup.env_velocity[k], work
         )
         states[k + 1] = x
-        if status != _core.OK:
+        if status != compiled_plant.OK:
             return states[: k + 2], outputs[: k + 1], status, where, k + 1
-    return states, outputs, _core.OK, -1, n
+    return states, outputs, compiled_plant.OK, -1, n
 
 
 def tick_inputs(
@@ -239,7 +227,7 @@ def tick_inputs(
 def contact_force(P, E, x, t, env_position, env_velocity) -> np.ndarray:
     """Contact force (2,) of the plant's tip on the environment at state ``x`` (Eq. 24) [N]."""
     out = np.zeros(2)
-    _core.contact_force(P, E, x, t, env_position, env_velocity, out)
+    compiled_plant.contact_force(P, E, x, t, env_position, env_velocity, out)
     return out
 
 
@@ -251,9 +239,9 @@ def simulate(scenario, backend: Backend = Backend.COMPILED) -> Result:
     """
     setup = build(scenario)
     if backend is Backend.COMPILED:
-        from excavsim import _loop
+        from excavsim.sim import compiled_loop as compiled_loop
 
-        states, outputs, status, where, ticks = _loop.run(setup)
+        states, outputs, status, where, ticks = compiled_loop.run(setup)
     else:
         states, outputs, status, where, ticks = run_reference(setup)
     return assemble(setup, states, outputs, status, where, ticks, backend)
@@ -261,7 +249,7 @@ def simulate(scenario, backend: Backend = Backend.COMPILED) -> Result:
 
 def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:
     """Build the Result of a run from its recorded arrays."""
-    from excavsim.open_loop import plant_signals
+    from excavsim.sim.open_loop import plant_signals
 
     m = setup.params.machine
     t = setup.t[:ticks]
@@ -270,28 +258,12 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
     stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, states[ticks])
     u = out[:, 0:3]
     signals, units = plant_signals(m, rec, u, None, t, None)
-    names = OUTPUT_COLUMNS
-    unit_of = {
-        "u": "V",
-        "stroke_ref": "m",
-        "stroke_rate_ref": "m/s",
-        "stroke_acc_ref": "m/s^2",
-        "joint_ref": "rad",
-    }
-    for col, name in enumerate(names):
+    output_units = TICK_OUTPUTS.units()
+    for col, name in enumerate(OUTPUT_COLUMNS):
         if name.startswith("u_"):
-            continue
-        prefix = name.rsplit("_", 1)[0]
-        if prefix in unit_of:
-            unit = unit_of[prefix]
-        elif name.startswith(("command_", "servo_contour")):
-            unit = "m"
-        elif name.startswith("adaptive_w"):
-            unit = "m/s"
-        else:
-            unit = "N"
+            continue  # the commands are plant signals already
         signals[name] = np.ascontiguousarray(out[:, col])
-        units[name] = unit
+        units[name] = output_units[name]
     for axis, i in (("x", 0), ("y", 1)):
         signals[f"ref_{axis}"] = setup.ref_position[:ticks, i].copy()
         signals[f"env_{axis}"] = setup.env_position[:ticks, i].copy()
@@ -308,7 +280,7 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
     if setup.params.cartesian:
         from dataclasses import asdict
 
-        from excavsim.reproduce import windows_for
+        from excavsim.analysis.scoring import windows_for
 
         meta_windows = asdict(windows_for(setup.scenario))
     return Result(

@@ -21,7 +21,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from excavsim.variation import SweepError
+from excavsim.study.variation import SweepError
 
 MANIFEST_KEY = b"excavsim.sweep"
 #: Columns every row has, first, in this order (then the varied KEYs, then the metrics).

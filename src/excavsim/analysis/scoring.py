@@ -1,0 +1,246 @@
+"""Scoring a run: its figures of merit on scoring windows (lengths in mm, forces in N).
+
+``run_metrics(result, windows)`` is what ``Result.metrics()``, ``excavsim run``, sweeps and the
+paper reproduction report: for a Cartesian (levelling) run the RMS contour, tracking and stroke
+errors on the tracking window and the force error's mean and RMS on the force window and after
+the motion; for a stroke step the settling times, overshoot and rise time. A force has converged on
+an axis when its mean error is below 10 % and its RMS error below 20 % of |F_d| (the paper's
+Section 4 criterion as the engineering basis states it, docs/reproduction.md).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from excavsim.analysis import metrics
+from excavsim.model.joints import JOINTS
+
+Result = Any  # a Result of excavsim.sim (signals by name, t, stop, meta); the sim layer is above
+
+#: Force tracking has converged on an axis when |mean(F_e - F_d)| < this fraction of |F_d| ...
+FORCE_MEAN_FRACTION = 0.10
+#: ... and RMS(F_e - F_d) < this fraction of |F_d|.
+FORCE_RMS_FRACTION = 0.20
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Scoring windows [s]: contour/tracking, force, and the force after the motion has stopped."""
+
+    tracking: tuple[float, float]
+    force: tuple[float, float]
+    after_motion: tuple[float, float]
+
+
+FULL_WINDOWS = Windows(tracking=(1.0, 8.5), force=(2.0, 8.0), after_motion=(8.5, 10.0))
+
+
+# How the windows follow from a scenario (``windows_for``): the spec's W = [1, 8.5] s starts half
+# a second after the motion starts and ends with it; the force is scored from 2 s to 8 s (or the
+# run's end); "after the motion" runs from the path's end to the run's end.
+_TRACKING_DELAY = 0.5  # [s] after the path's start time
+_FORCE_START = 2.0  # [s]
+_FORCE_END = 8.0  # [s]
+
+
+def windows_for(scenario) -> Windows:
+    """Scoring windows of any scenario by the spec's rule; equal to FULL_WINDOWS for the paper's
+    levelling task (tests hold them equal)."""
+    duration = float(scenario.timing.duration)
+    path = scenario.path
+    start, end = float(path.start_time), float(path.end_time)
+    return Windows(
+        tracking=(start + _TRACKING_DELAY, min(end, duration)),
+        force=(_FORCE_START, min(_FORCE_END, duration)),
+        after_motion=(min(end, duration), duration),
+    )
+
+
+class StrokeStep(NamedTuple):
+    """A stroke step read from a Result: when, from where to where [s, m, m]."""
+
+    time: float
+    initial: float
+    final: float
+
+
+def stroke_step_of(result: Result, joint: str) -> StrokeStep:
+    """The step in ``stroke_ref_<joint>``: its time (first change), initial and final value."""
+    ref = np.asarray(result[f"stroke_ref_{joint}"], dtype=float)
+    changed = np.nonzero(np.abs(ref - ref[0]) > 1e-12)[0]
+    if changed.size == 0:
+        raise ValueError(f"{result.meta.get('scenario', 'run')}: stroke_ref_{joint} has no step")
+    k = int(changed[0])
+    return StrokeStep(float(result.t[k]), float(ref[0]), float(ref[-1]))
+
+
+_MM = 1e3
+
+
+def _clip(window, t: np.ndarray):
+    """``window`` restricted to the record; None when no sample falls inside."""
+    if t.size == 0:
+        return None
+    lo, hi = max(window[0], float(t[0])), min(window[1], float(t[-1]))
+    if hi < lo or not np.any((t >= lo) & (t <= hi)):
+        return None
+    return (lo, hi)
+
+
+def covers(result: Result, window) -> bool:
+    """True when the record reaches the end of ``window`` (up to one and a half ticks)."""
+    t = result.t
+    if t.size < 2:
+        return False
+    return float(t[-1]) >= window[1] - 1.5 * float(t[1] - t[0])
+
+
+def _force_block(t, force, desired, window) -> dict | None:
+    if window is None or not np.all(np.isfinite(force[(t >= window[0]) & (t <= window[1])])):
+        return None
+    stats = metrics.force_error_stats(t, force, desired, window)
+    mean_err = np.atleast_1d(stats.mean).astype(float)
+    rms_err = np.atleast_1d(stats.rms).astype(float)
+    per_axis = force_axis_verdicts(mean_err, rms_err, desired[0])
+    return {
+        "window_s": list(window),
+        "mean_error_N": mean_err.tolist(),
+        "rms_error_N": rms_err.tolist(),
+        "converged": bool(all(per_axis)),
+        "converged_per_axis": {"x": per_axis[0], "y": per_axis[1]},
+    }
+
+
+def levelling_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
+    """Figures of merit of a Cartesian run (JSON-ready; lengths in mm, forces in N).
+
+    Contour, tracking and stroke errors on ``windows.tracking``; force errors on ``windows.force``
+    and on ``windows.after_motion``, for the machine's force and, in the paper architecture, for the
+    reference model's force (the one its force loop closes on).
+    """
+    t = result.t
+    arch = str(result.meta.get("architecture", "hydraulic"))
+    out: dict = {
+        "scenario": result.meta.get("scenario"),
+        "architecture": arch,
+        "complete": result.ok,
+        "stop": None if result.stop is None else result.stop.message,
+        "end_time_s": float(t[-1]) if t.size else 0.0,
+        "covers_tracking_window": covers(result, windows.tracking),
+        "covers_force_window": covers(result, windows.force),
+    }
+    tw = _clip(windows.tracking, t)
+    if tw is not None:
+        ref = np.column_stack([result["ref_x"], result["ref_y"]])
+        tip = np.column_stack([result["tip_x"], result["tip_y"]])
+        track = metrics.tracking_error_rms(t, ref, tip, tw)
+        e = ref - tip
+        chord = ref[-1] - ref[0]
+        if np.hypot(*chord) > 0.0:
+            tangent = chord / np.hypot(*chord)
+        else:
+            tangent = np.array([1.0, 0.0])
+        normal = np.array([-tangent[1], tangent[0]])
+        out["tracking_window_s"] = list(tw)
+        out["contour_error_rms_mm"] = float(metrics.rms(t, result["contour_error"], tw)) * _MM
+        servo = result["servo_contour_error"]
+        out["servo_contour_error_rms_mm"] = float(metrics.rms(t, servo, tw)) * _MM
+        # The command's own distance to the path, n.(P0 - X_c) = eps - n.(X_c - X) (exact on a
+        # line): what the force loop asks for (its penetration F_d/K_e), not a servo error.
+        command = result["contour_error"] - servo
+        out["command_contour_error_rms_mm"] = float(metrics.rms(t, command, tw)) * _MM
+        keep = (t >= tw[0]) & (t <= tw[1])
+        eps = np.where(keep, np.abs(result["contour_error"]), -np.inf)
+        k = int(np.argmax(eps))
+        out["contour_error_max_abs_mm"] = float(eps[k]) * _MM
+        out["contour_error_max_abs_time_s"] = float(t[k])
+        out["tracking_error_rms_mm"] = {
+            "x": float(track.per_axis[0]) * _MM,
+            "y": float(track.per_axis[1]) * _MM,
+            "norm": track.norm * _MM,
+            "along_path": float(metrics.rms(t, e @ tangent, tw)) * _MM,
+            "across_path": float(metrics.rms(t, e @ normal, tw)) * _MM,
+        }
+        strokes = np.column_stack([result[f"stroke_{j}"] for j in JOINTS])
+        stroke_refs = np.column_stack([result[f"stroke_ref_{j}"] for j in JOINTS])
+        stroke_rms = metrics.stroke_error_rms(t, stroke_refs, strokes, tw)
+        out["stroke_error_rms_mm"] = {
+            j: float(v) * _MM for j, v in zip(JOINTS, stroke_rms, strict=True)
+        }
+    desired = np.column_stack([result["desired_force_x"], result["desired_force_y"]])
+    out["desired_force_N"] = desired[0].tolist() if desired.size else None
+    forces = {"machine": np.column_stack([result["force_x"], result["force_y"]])}
+    if arch == "paper":
+        forces["model"] = np.column_stack([result["model_force_x"], result["model_force_y"]])
+    out["force"] = {}
+    for name, force in forces.items():
+        out["force"][name] = {
+            "scoring": _force_block(t, force, desired, _clip(windows.force, t)),
+            "after_motion": _force_block(t, force, desired, _clip(windows.after_motion, t)),
+        }
+    out["judged_force"] = "model" if arch == "paper" else "machine"
+    return out
+
+
+def stepped_joint(result: Result) -> str:
+    """The cylinder whose stroke reference steps."""
+    spans = {j: float(np.ptp(result[f"stroke_ref_{j}"])) for j in JOINTS}
+    joint = max(spans, key=lambda j: spans[j])
+    if spans[joint] == 0.0:
+        raise ValueError("no stroke reference steps in this run")
+    return joint
+
+
+def step_metrics(result: Result, joint: str | None = None) -> dict:
+    """2 % / 5 % settling times [s], overshoot [%] and rise time of a stroke step (JSON-ready)."""
+
+    joint = joint or stepped_joint(result)
+    step = stroke_step_of(result, joint)
+    t = result.t
+    y = np.asarray(result[f"stroke_{joint}"], dtype=float)
+    m = metrics.step_response_metrics(t, y, step.initial, step.final, step.time)
+    size = step.final - step.initial
+    after = t >= step.time
+    progress = (y[after] - step.initial) / size
+    t_after = t[after] - step.time
+    reached = np.nonzero(progress >= 0.9)[0]
+    rise = float(t_after[reached[0]]) if reached.size else math.inf
+    # From which side did the response last leave the 2 % band (overshoot or slow creep)?
+    outside = np.nonzero(np.abs(y[after] - step.final) > 0.02 * abs(size))[0]
+    if outside.size:
+        side = "above" if np.sign(size) * (y[after][outside[-1]] - step.final) > 0 else "below"
+    else:
+        side = None
+    return {
+        "scenario": result.meta.get("scenario"),
+        "complete": result.ok,
+        "stop": None if result.stop is None else result.stop.message,
+        "joint": joint,
+        "step_time_s": step.time,
+        "step_mm": size * _MM,
+        "settling_time_2pct_s": m.settling_time_2pct,
+        "settling_time_5pct_s": m.settling_time_5pct,
+        "overshoot_pct": m.overshoot_pct,
+        "rise_time_90pct_s": rise,
+        "last_band_exit": side,
+        "end_time_s": float(t[-1]),
+    }
+
+
+def run_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
+    """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step."""
+    if "contour_error" in result.signals:
+        return levelling_metrics(result, windows)
+    return step_metrics(result)
+
+
+def force_axis_verdicts(mean_error, rms_error, desired_force) -> list[bool]:
+    """Per axis: |mean(F_e - F_d)| < 10 % |F_d| and RMS(F_e - F_d) < 20 % |F_d|."""
+    return [
+        bool(abs(m) < FORCE_MEAN_FRACTION * abs(d) and r < FORCE_RMS_FRACTION * abs(d))
+        for m, r, d in zip(mean_error, rms_error, desired_force, strict=True)
+    ]
