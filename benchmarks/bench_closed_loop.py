@@ -30,9 +30,27 @@ from scipy.integrate import solve_ivp
 
 from excavsim.config.scenario import load_scenario
 from excavsim.control import cascade
-from excavsim.model import kinematics, plant
+from excavsim.model import compiled_plant, kinematics, plant
 from excavsim.sim import closed_loop as sim
 from excavsim.sim import compiled_loop as compiled_loop
+
+
+def _tick_inputs(setup: sim.Setup, k: int, x: np.ndarray):
+    """What the Python cascade reads at tick ``k`` with the plant in state ``x``, and its task."""
+    force = np.zeros(2)
+    compiled_plant.contact_force(
+        plant.compiled_params(setup.params.machine), setup.contact_params, x, setup.t[k],
+        setup.env_position[k], setup.env_velocity[k], force,
+    )  # fmt: skip
+    meas = cascade.Measurement(
+        setup.t[k], x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
+    )
+    ref = cascade.Reference(
+        setup.ref_position[k], setup.ref_velocity[k], setup.ref_acceleration[k],
+        setup.orientation, setup.direction[k, 0], setup.direction[k, 1],
+        setup.env_position[k], setup.env_velocity[k], setup.stroke_ref[k],
+    )  # fmt: skip
+    return meas, ref
 
 
 def _scipy_loop(setup: sim.Setup) -> np.ndarray:
@@ -46,7 +64,7 @@ def _scipy_loop(setup: sim.Setup) -> np.ndarray:
     delta = params.period
     for k, t in enumerate(setup.t):
         tips[k] = kinematics.forward(m, x[plant.THETA])[:2]
-        meas, ref = sim.tick_inputs(setup, k, x)
+        meas, ref = _tick_inputs(setup, k, x)
         out, state = cascade.step(params, state, meas, ref)
         xe0, xed = setup.env_position[k], setup.env_velocity[k]
 

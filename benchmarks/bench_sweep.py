@@ -10,7 +10,7 @@ The runs: random +-20 % on the boom mass and on the oil's bulk modulus (seed 1),
   ``--repeats`` rounds (default 5), each round all four timings;
 * the sweep with one worker, in this process, on the first ``--baseline`` runs (default 200);
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
-  ``excavsim.sim.closed_loop.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
+  ``excavsim.sim.simulate.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
 * for reference, the kernel alone (``compiled_loop.run`` of one setup, median) and the validation of one
   variant (``Scenario.from_dict``, median): their sum bounds one core's runs/s; and the kernel's
@@ -37,7 +37,8 @@ from excavsim.analysis.scoring import run_metrics, windows_for
 from excavsim.config.scenario import Scenario, load_scenario
 from excavsim.sim import compiled_loop as compiled_loop
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import build, simulate
+from excavsim.sim.closed_loop import build
+from excavsim.sim.simulate import simulate
 from excavsim.study.batch import default_workers, sweep
 from excavsim.study.variation import make_plan, parse_axes
 

@@ -13,7 +13,7 @@ from excavsim.analysis import metrics
 from excavsim.config.scenario import load_scenario
 from excavsim.paper.reproduce import RunKind, RunSpec, build_scenario
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import simulate
+from excavsim.sim.simulate import simulate
 
 
 def _run(scenario):

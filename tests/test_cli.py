@@ -149,13 +149,13 @@ def test_invalid_scenario_file_exits_2(capsys, tmp_path):
 
 
 def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypatch):
-    import excavsim.sim.closed_loop
+    import excavsim.sim.simulate
     from excavsim.model.valid_range import Stop, StopCause
 
-    real = excavsim.sim.closed_loop.simulate
+    real = excavsim.sim.simulate.simulate
 
-    def stopping(scenario, backend=None):
-        r = real(scenario, backend=backend)
+    def stopping(scenario, backend=None, controller=None):
+        r = real(scenario, backend=backend, controller=controller)
         keep = r.t < 1.0
         return dataclasses.replace(
             r,
@@ -164,7 +164,7 @@ def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypa
             stop=Stop(1.0, StopCause.RELIEF, "arm cylinder rod chamber", "320.8 bar > 320 bar"),
         )
 
-    monkeypatch.setattr(excavsim.sim.closed_loop, "simulate", stopping)
+    monkeypatch.setattr(excavsim.sim.simulate, "simulate", stopping)
     code, _, err = invoke(capsys, "run", "step-arm", "--out", str(tmp_path))
     assert code == 1
     assert "simulation stopped at t = 1.0000 s: pressure above relief" in err
@@ -218,3 +218,63 @@ def test_run_set_with_an_invalid_value_names_the_setting(capsys, tmp_path):
     assert "step-arm with --set machine.arm.meter_out_ratio=0" in line
     assert "arm.meter_out_ratio: must be positive" in line
     assert not (tmp_path / "o").exists()
+
+
+# --- your own controller -------------------------------------------------------------------------
+_EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_run_with_your_own_controller(capsys, tmp_path):
+    code, out, err = invoke(
+        capsys, "run", "step-arm", "--out", str(tmp_path), "--no-figure",
+        "--controller", f"{_EXAMPLES / 'pid_stroke.py'}:StrokePID",
+    )  # fmt: skip
+    assert code == 0, err
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["controller"] == "StrokePID"
+    assert 0.5 < metrics["settling_time_2pct_s"] < 3.0
+
+
+_BAD_CONTROLLER = """
+import numpy as np
+
+class Exploding:
+    name = "exploding"
+
+    def init(self, setup):
+        return 0
+
+    def step(self, state, obs):
+        if obs.k == 5:
+            raise RuntimeError("sensor dropped out")
+        return np.asarray([0.0, 0.0, 0.0]), state
+"""
+
+
+@pytest.mark.parametrize(
+    ("spec", "words"),
+    [
+        (
+            "{file}:Exploding",
+            "controller exploding: tick 5 (t = 0.0200 s): step raised RuntimeError: sensor dropped out",
+        ),
+        ("{file}:Missing", "has no 'Missing'"),
+        ("{dir}/nowhere.py:X", "no such file"),
+        ("no_such_module_xyz:X", "importing no_such_module_xyz raised ModuleNotFoundError"),
+        ("{file}", "give FILE.py:NAME or package.module:NAME"),
+        ("{file}:np", "is not a controller"),
+    ],
+)
+def test_run_with_a_bad_controller_exits_2_with_one_line_and_no_files(
+    capsys, tmp_path, spec, words
+):
+    file = tmp_path / "bad_controller.py"
+    file.write_text(_BAD_CONTROLLER)
+    out_dir = tmp_path / "out"
+    code, _, err = invoke(
+        capsys, "run", "step-arm", "--out", str(out_dir),
+        "--controller", spec.format(file=file, dir=tmp_path),
+    )  # fmt: skip
+    assert code == cli.EXIT_BAD_INPUT
+    assert words in one_error_line(err)
+    assert not out_dir.exists() or not any(out_dir.iterdir())

@@ -10,7 +10,7 @@ import pytest
 
 from excavsim.config.scenario import load_scenario
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import simulate
+from excavsim.sim.simulate import simulate
 
 
 def _short(name: str, duration: float, **changes):

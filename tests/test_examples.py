@@ -32,3 +32,13 @@ def test_meter_out_study():
     assert throttled["force_x_rms_error_N"] < 0.8 * spec["force_x_rms_error_N"]
     # the contour error is the force loop's penetration, not the valve: it hardly moves
     assert abs(throttled["contour_error_rms_mm"] - spec["contour_error_rms_mm"]) < 0.5
+
+
+def test_pid_stroke_example():
+    module = _load("pid_stroke")
+    settling = module.main()
+    assert 0.5 < settling["pid"] < 3.0  # the plain PID settles within the 3-s run ...
+    assert settling["built-in"] < 0.5 * settling["pid"]  # ... and the paper's NPI much faster
+    text = (EXAMPLES / "pid_stroke.py").read_text()
+    controller = text.split("class StrokePID")[1].split("def main")[0].strip().splitlines()
+    assert len(controller) <= 20  # a controller is a few lines of the user's own

@@ -287,7 +287,7 @@ def test_write_all_is_all_or_nothing(tmp_path):
 
 
 def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
-    import excavsim.sim.closed_loop
+    import excavsim.sim.simulate
 
     calls = []
 
@@ -297,7 +297,7 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
             raise RuntimeError("solver exploded")
         return synthetic_runs()[0]["levelling-compensated"]
 
-    monkeypatch.setattr(excavsim.sim.closed_loop, "simulate", failing)
+    monkeypatch.setattr(excavsim.sim.simulate, "simulate", failing)
     out = tmp_path / "out"
     with pytest.raises(RuntimeError, match="solver exploded"):
         rep.reproduce(out, quick=True)
@@ -306,12 +306,12 @@ def test_reproduce_writes_nothing_when_a_run_fails(tmp_path, monkeypatch):
 
 def test_reproduce_pipeline_on_synthetic_runs(tmp_path, monkeypatch):
     """The whole pipeline with the simulator replaced by the synthetic records (fast)."""
-    import excavsim.sim.closed_loop
+    import excavsim.sim.simulate
 
     results, _ = synthetic_runs()
     order = iter(rep.plan())
     monkeypatch.setattr(
-        excavsim.sim.closed_loop, "simulate", lambda sc, backend=None: results[next(order).key]
+        excavsim.sim.simulate, "simulate", lambda sc, backend=None: results[next(order).key]
     )
     seen = []
     report = rep.reproduce(tmp_path, progress=lambda d, f: seen.append((d, f)))

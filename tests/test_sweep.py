@@ -12,7 +12,7 @@ from excavsim import cli
 from excavsim.analysis.scoring import run_metrics, windows_for
 from excavsim.config.scenario import load_scenario
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import simulate
+from excavsim.sim.simulate import simulate
 from excavsim.study.batch import SweepError, figure_path, sweep
 from excavsim.study.store import manifest_of, parts_dir
 from excavsim.study.variation import make_plan, parse_axes, parse_grid, parse_random

@@ -1,7 +1,8 @@
 """excavsim: electro-hydraulic excavators and their position, contour and force control.
 
 The public API, re-exported here; everything else is reachable through its module
-(``excavsim.model.kinematics``, ``excavsim.control.servo``, ...).
+(``excavsim.model.kinematics``, ``excavsim.control.servo``, ...). The layers and the seams for
+your own controller, ground and stepping: docs/architecture.md.
 
 >>> import excavsim
 >>> result = excavsim.simulate(excavsim.load_scenario("step-arm"))
@@ -10,16 +11,32 @@ The public API, re-exported here; everything else is reachable through its modul
 """
 
 from excavsim.config.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from excavsim.control.cascade_controller import CascadeController
+from excavsim.control.protocol import (
+    CommandKind,
+    Controller,
+    ControllerError,
+    Observation,
+    TaskReference,
+)
 from excavsim.model.machine import Machine, MachineError
 from excavsim.model.valid_range import Stop, StopCause
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import simulate
 from excavsim.sim.open_loop import simulate_open_loop
 from excavsim.sim.result import Result
+from excavsim.sim.simulate import simulate
+from excavsim.sim.simulator import Simulator
 from excavsim.study.batch import sweep
 
 __all__ = [
     "Backend",
+    "CascadeController",
+    "CommandKind",
+    "Controller",
+    "ControllerError",
+    "Observation",
+    "Simulator",
+    "TaskReference",
     "Machine",
     "MachineError",
     "Result",

@@ -91,12 +91,13 @@ def _error(message: object) -> None:
 def _bad_input():
     """Turn the library's input errors into :class:`BadInput` (one line, exit 2)."""
     from excavsim.config.scenario import ScenarioError
+    from excavsim.control.protocol import ControllerError
     from excavsim.model.machine import MachineError
     from excavsim.study.variation import SweepError
 
     try:
         yield
-    except (ScenarioError, MachineError, SweepError) as exc:
+    except (ScenarioError, MachineError, SweepError, ControllerError) as exc:
         raise BadInput(str(exc)) from None
 
 
@@ -245,26 +246,37 @@ def run(
             "the file's unit or in %); repeat for more.",
         ),
     ] = None,
+    controller: Annotated[
+        str | None,
+        typer.Option(
+            "--controller",
+            help="Your own controller instead of the built-in one: FILE.py:NAME or "
+            "module:NAME, a class (made without arguments) or an object with init(setup) and "
+            "step(state, observation) (docs/architecture.md).",
+        ),
+    ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
     from excavsim.analysis.scoring import run_metrics, windows_for
     from excavsim.config.scenario import load_scenario
+    from excavsim.config.user_code import load_controller
     from excavsim.files.jsonable import jsonable
     from excavsim.sim.backend import default_backend
-    from excavsim.sim.closed_loop import simulate
+    from excavsim.sim.simulate import simulate
     from excavsim.study.batch import warning_text
     from excavsim.study.variation import with_settings
 
     try:
         with _bad_input():
             sc = with_settings(load_scenario(scenario), settings or [])
+            user = None if controller is None else load_controller(controller)
         out_dir = out if out is not None else Path("out") / sc.name
         _check_out_dir(out_dir)
         backend = default_backend()
         with _bad_input(), _progress() as bar, warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             bar.add_task(f"simulating {sc.name} ({sc.timing.duration:g} s)", total=None)
-            result = simulate(sc, backend=backend)
+            result = simulate(sc, backend=backend, controller=user)
     except BadInput as exc:
         raise _fail(exc) from None
     warned = warning_text(caught)
@@ -273,6 +285,7 @@ def run(
     windows = windows_for(sc)
     m = run_metrics(result, windows)
     m["backend"] = backend.value
+    m["controller"] = result.meta.get("controller", "built-in")
     m["settings"] = list(settings or [])
     m["warnings"] = warned
     m["windows_s"] = {

@@ -26,11 +26,13 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
+from excavsim.model.plant_state import PLANT_STATE
+
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
 
 
-STATE_SIZE = 18
+STATE_SIZE = PLANT_STATE.size  # the 18 floats of model.plant_state
 
 # Status codes of a run that leaves the model's valid range (translated by plant.stop_from_status).
 OK = 0

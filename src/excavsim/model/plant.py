@@ -34,18 +34,26 @@ import numpy as np
 
 from excavsim.model import compiled_plant, dynamics, hydraulics, kinematics, linkage
 from excavsim.model.joints import JOINTS
+from excavsim.model.plant_state import PLANT_STATE
 from excavsim.model.valid_range import Stop, StopCause
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
 
 STATE_SIZE = compiled_plant.STATE_SIZE
-THETA = slice(0, 3)
-THETA_DOT = slice(3, 6)
-P_HEAD = slice(6, 9)
-P_ROD = slice(9, 12)
-SPOOL = slice(12, 15)
-SPOOL_RATE = slice(15, 18)
+
+
+def _slice(name: str) -> slice:
+    start = PLANT_STATE.offset(name)
+    return slice(start, start + PLANT_STATE.field(name).size)
+
+
+THETA = _slice("theta")
+THETA_DOT = _slice("theta_dot")
+P_HEAD = _slice("p_head")
+P_ROD = _slice("p_rod")
+SPOOL = _slice("spool")
+SPOOL_RATE = _slice("spool_rate")
 
 
 def pack_state(

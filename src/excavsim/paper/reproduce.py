@@ -862,7 +862,7 @@ def reproduce(
 
     Raises whatever a run raises (e.g. ``ScenarioError``); nothing is written then.
     """
-    from excavsim.sim.closed_loop import simulate
+    from excavsim.sim.simulate import simulate
 
     start = time.perf_counter()
     out_dir = Path(out_dir)

@@ -18,8 +18,7 @@ import numpy as np
 
 from excavsim.control import cascade, impedance, servo, tde
 from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
-from excavsim.model import compiled_plant, dynamics, kinematics, linkage, plant
-from excavsim.sim.backend import Backend
+from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.sim.open_loop import substeps
 from excavsim.sim.result import Result
 
@@ -148,103 +147,6 @@ def _check_tde(machine, path, orientation, tde_params) -> None:
     points = np.asarray(path.position(samples), dtype=float).reshape(-1, 2)
     joint_path = kinematics.inverse_batch(machine, points, orientation)  # reachable: validated
     tde.check_tde_stability(machine, joint_path, tde_params.inertia_estimate)
-
-
-def run_reference(setup: Setup):
-    """The loop with the Python controller (cascade.step) and the compiled plant core.
-
-    Returns (states (N+1, 18), outputs (N, len(OUTPUT_COLUMNS)), status, where, ticks done).
-    """
-    params = setup.params
-    m = params.machine
-    P = plant.compiled_params(m)
-    E = setup.contact_params
-    n = len(setup.t)
-    states = np.zeros((n + 1, plant.STATE_SIZE))
-    outputs = np.full((n, len(OUTPUT_COLUMNS)), np.nan)
-    x = setup.x0.copy()
-    states[0] = x
-    state = cascade.init(params, x[plant.THETA], setup.u0, x[plant.P_HEAD], x[plant.P_ROD])
-    work = np.zeros((6, plant.STATE_SIZE))
-    h = params.plant_step
-    for k in range(n):
-        t = setup.t[k]
-        meas, ref = tick_inputs(setup, k, x)
-        force = meas.force
-        try:
-            out, state = cascade.step(params, state, meas, ref)
-        except kinematics.UnreachableError:
-            return states[: k + 2], outputs[: k + 1], compiled_plant.UNREACHABLE, -1, k + 1
-        outputs[k] = np.concatenate(
-            [
-                out.u,
-                out.stroke_ref,
-                out.stroke_rate_ref,
-                out.stroke_acc_ref,
-                out.joint_ref,
-                out.command_tip,
-                [out.servo_contour_error],
-                out.adaptive_w,
-                out.model_force,
-                force,
-            ]
-        )
-        status, where, _ = compiled_plant.rk4_advance(
-            P, E, x, out.u, t, h, setup.n_sub, setup.env_position[k], setup.env_velocity[k], work
-        )
-        states[k + 1] = x
-        if status != compiled_plant.OK:
-            return states[: k + 2], outputs[: k + 1], status, where, k + 1
-    return states, outputs, compiled_plant.OK, -1, n
-
-
-def tick_inputs(
-    setup: Setup, k: int, x: np.ndarray
-) -> tuple[cascade.Measurement, cascade.Reference]:
-    """What the controller reads at tick ``k`` with the plant in state ``x``, and its task."""
-    P = plant.compiled_params(setup.params.machine)
-    t = setup.t[k]
-    force = contact_force(
-        P, setup.contact_params, x, t, setup.env_position[k], setup.env_velocity[k]
-    )
-    meas = cascade.Measurement(
-        t, x[plant.THETA].copy(), x[plant.P_HEAD].copy(), x[plant.P_ROD].copy(), force
-    )
-    ref = cascade.Reference(
-        setup.ref_position[k],
-        setup.ref_velocity[k],
-        setup.ref_acceleration[k],
-        setup.orientation,
-        setup.direction[k, 0],
-        setup.direction[k, 1],
-        setup.env_position[k],
-        setup.env_velocity[k],
-        setup.stroke_ref[k],
-    )
-    return meas, ref
-
-
-def contact_force(P, E, x, t, env_position, env_velocity) -> np.ndarray:
-    """Contact force (2,) of the plant's tip on the environment at state ``x`` (Eq. 24) [N]."""
-    out = np.zeros(2)
-    compiled_plant.contact_force(P, E, x, t, env_position, env_velocity, out)
-    return out
-
-
-def simulate(scenario, backend: Backend = Backend.COMPILED) -> Result:
-    """Run a scenario's closed loop; every signal recorded at every control tick, with units.
-
-    A run that leaves the valid range (NaN, a cylinder end stop, a pressure above relief) stops
-    there: ``result.stop`` says when, where and why, and the record ends at that tick.
-    """
-    setup = build(scenario)
-    if backend is Backend.COMPILED:
-        from excavsim.sim import compiled_loop as compiled_loop
-
-        states, outputs, status, where, ticks = compiled_loop.run(setup)
-    else:
-        states, outputs, status, where, ticks = run_reference(setup)
-    return assemble(setup, states, outputs, status, where, ticks, backend)
 
 
 def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:

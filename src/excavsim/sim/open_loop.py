@@ -13,6 +13,7 @@ import numpy as np
 
 from excavsim.model import compiled_plant, plant
 from excavsim.model.machine import JOINTS, Machine
+from excavsim.model.plant_state import PLANT_STATE
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
 
@@ -38,7 +39,7 @@ def simulate_open_loop(
     commands: Commands,
     duration: float,
     *,
-    initial_state: np.ndarray | None = None,
+    initial_state: np.ndarray | Result | None = None,
     pose: np.ndarray | None = None,
     plant_step: float = 5e-4,
     control_period: float = 4e-3,
@@ -53,7 +54,9 @@ def simulate_open_loop(
     commands : (N, 3) array of commands [V] for each control period, or a function ``u(t) -> (3,)``
         sampled at the start of each period. An array shorter than the duration is an error.
     duration : [s], rounded down to whole control periods.
-    initial_state : (18,) state; default: at rest at ``pose`` with its holding pressures.
+    initial_state : (18,) state (layout :data:`excavsim.model.plant_state.PLANT_STATE`), or a
+        :class:`Result` to continue from its last recorded state (every component, the spool
+        rates included); default: at rest at ``pose`` with its holding pressures.
     pose : (3,) joint angles [rad] for the default initial state; default: mid joint range.
     contact : a contact model (see :mod:`excavsim.model.environment`) or ``None`` for free space;
         ``env_position`` (2,) [m] locates the (fixed) environment.
@@ -76,6 +79,8 @@ def simulate_open_loop(
         if pose is None:
             pose = 0.5 * (machine.joint_min + machine.joint_max)
         initial_state = plant.holding_state(machine, pose)
+    if isinstance(initial_state, Result):
+        initial_state = initial_state.plant_state(-1)  # the whole state, spool rates included
     x0 = np.asarray(initial_state, dtype=float)
     if x0.shape != (plant.STATE_SIZE,):
         raise ValueError(f"initial_state: expected shape (18,), got {x0.shape}")
@@ -172,14 +177,14 @@ def plant_signals(
         signals[name] = np.ascontiguousarray(values)
         units[name] = unit
 
+    state_units = PLANT_STATE.units()
     for i, j in enumerate(JOINTS):
-        add(f"theta_{j}", states[:, i], "rad")
-        add(f"theta_dot_{j}", states[:, 3 + i], "rad/s")
+        for name in ("theta", "theta_dot"):
+            add(f"{name}_{j}", PLANT_STATE.view(states, name)[:, i], state_units[f"{name}_{j}"])
         add(f"stroke_{j}", strokes[:, i], "m")
         add(f"stroke_rate_{j}", stroke_rates[:, i], "m/s")
-        add(f"p_head_{j}", states[:, 6 + i], "Pa")
-        add(f"p_rod_{j}", states[:, 9 + i], "Pa")
-        add(f"spool_{j}", states[:, 12 + i], "-")
+        for name in ("p_head", "p_rod", "spool", "spool_rate"):
+            add(f"{name}_{j}", PLANT_STATE.view(states, name)[:, i], state_units[f"{name}_{j}"])
         add(f"u_{j}", commands[:, i], "V")
     add("tip_x", tip[:, 0], "m")
     add("tip_y", tip[:, 1], "m")

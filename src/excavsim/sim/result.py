@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from excavsim.model.plant_state import STATE_COLUMNS
 from excavsim.model.valid_range import Stop
 
 
@@ -47,6 +48,23 @@ class Result:
 
     def names(self) -> list[str]:
         return list(self.signals)
+
+    def plant_state(self, index: int = -1) -> np.ndarray:
+        """The full plant state (18,) at record ``index`` (default: the last), spool rates included.
+
+        This is what a run continued from this record starts from
+        (``simulate_open_loop(..., initial_state=result)`` takes it from here). Raises
+        ``ValueError`` for a record that does not hold every state component, so a restart
+        cannot silently lose one.
+        """
+        missing = [c for c in STATE_COLUMNS if c not in self.signals]
+        if missing:
+            raise ValueError(
+                f"this record lacks the plant state ({', '.join(missing)}): it cannot be a start"
+            )
+        if len(self.t) == 0:
+            raise ValueError("this record is empty: it cannot be a start")
+        return np.array([float(self.signals[c][index]) for c in STATE_COLUMNS])
 
     def metrics(self) -> dict:
         """The run's metrics (spec section 8) on its scenario's scoring windows.

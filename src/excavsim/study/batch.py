@@ -12,7 +12,7 @@
     )
 
 The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.study.variation`. Each run is
-validated like a file, simulated with the compiled closed loop (:func:`excavsim.sim.closed_loop.simulate`,
+validated like a file, simulated with the compiled closed loop (:func:`excavsim.sim.simulate.simulate`,
 no Python per step) and scored by :func:`excavsim.analysis.scoring.run_metrics`. A row holds the run id,
 its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
 not a valid scenario), the reason, its warnings, the varied values, the seed and every metric, flattened to
@@ -82,7 +82,7 @@ def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[
     """One run of a sweep: build the variant, simulate it (compiled), score it; its row."""
     from excavsim.analysis.scoring import run_metrics, windows_for
     from excavsim.sim.backend import Backend
-    from excavsim.sim.closed_loop import simulate
+    from excavsim.sim.simulate import simulate
 
     row: dict[str, Any] = {"run_id": run_id, "status": "complete", "reason": None}
     row.update(warnings=None, stop_cause=None, stop_time_s=None, stop_where=None, seed=seed)
