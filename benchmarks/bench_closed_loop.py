@@ -2,7 +2,7 @@
 
 For the full 10-s ``paper-levelling`` run (controller every 4 ms, plant RK4 at 0.5 ms):
 
-* the compiled loop (``excavsim._loop``, controller and plant in numba): median over repeats, and
+* the compiled loop (``excavsim.sim.compiled_loop``, controller and plant in numba): median over repeats, and
   the whole ``simulate()`` call (setup + loop + recorded signals);
 * the same loop with the readable Python controller (``cascade.step``) and the plant integrated by
   ``scipy.integrate.solve_ivp`` (LSODA, rtol 1e-8, max_step 1 ms) with the numpy reference
@@ -33,6 +33,8 @@ from excavsim.control import cascade
 from excavsim.model import compiled_plant, kinematics, plant
 from excavsim.sim import closed_loop as sim
 from excavsim.sim import compiled_loop as compiled_loop
+from excavsim.sim.backend import Backend
+from excavsim.sim.simulate import simulate
 
 
 def _tick_inputs(setup: sim.Setup, k: int, x: np.ndarray):
@@ -102,7 +104,7 @@ def main(with_reproduce: bool = True) -> dict:
     full_times = []
     for _ in range(5):
         t0 = time.perf_counter()
-        result = sim.simulate(scenario, sim.Backend.COMPILED)
+        result = simulate(scenario, Backend.COMPILED)
         full_times.append(time.perf_counter() - t0)
     assert result.ok, result.stop
     t0 = time.perf_counter()
