@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from excavsim.control import contour, impedance, servo, tde
+from excavsim.control.valve_feedforward import valve_feedforward
 from excavsim.model import dynamics, kinematics, linkage
 from excavsim.model.environment import ContactModel
 from excavsim.model.machine import Machine
@@ -303,27 +304,3 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
     )
     new_state = CascadeState(imp, model_q, model_qd, model_tde, ff_state, servo_state, torque_now)
     return out, new_state
-
-
-def valve_feedforward(machine: Machine, force, stroke_rate) -> np.ndarray:
-    """Valve command that gives ``stroke_rate`` [m/s] against cylinder ``force`` [N] (spec 4.6).
-
-    Steady-state meter-in pressure from the load, then the orifice law: for extension
-    p1* = (F + A2 p_t + A2 alpha^2 p_s)/(A1 + A2 alpha^2), u = A1 xdot / (K_v K_u sqrt(p_s - p1*));
-    for retraction p2* = (A1 p_t + A1 p_s/alpha^2 - F)/(A2 + A1/alpha^2),
-    u = A2 xdot / (K_v K_u sqrt(p_s - p2*)). The pressure drop is floored at p_lin. With a
-    meter-out ratio r, alpha is alpha / r extending and alpha r retracting (as in
-    :func:`excavsim.model.hydraulics.holding_pressures`).
-    """
-    a1, a2 = machine.area_head, machine.area_rod
-    r = machine.meter_out_ratio
-    ps, pt = machine.supply_pressure, machine.tank_pressure
-    gain = machine.valve_coefficient * machine.valve_gain
-    alpha2_extend = (a2 / (a1 * r)) ** 2
-    alpha2_retract = (a2 * r / a1) ** 2
-    p1 = (force + a2 * pt + a2 * alpha2_extend * ps) / (a1 + a2 * alpha2_extend)
-    p2 = (a1 * pt + a1 * ps / alpha2_retract - force) / (a2 + a1 / alpha2_retract)
-    floor = machine.orifice_smoothing_pressure
-    extend = a1 * stroke_rate / (gain * np.sqrt(np.maximum(ps - p1, floor)))
-    retract = a2 * stroke_rate / (gain * np.sqrt(np.maximum(ps - p2, floor)))
-    return np.where(stroke_rate >= 0.0, extend, retract)

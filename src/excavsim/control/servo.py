@@ -25,8 +25,8 @@ Corrections and choices (see docs/parts/controllers.md):
   error, i.e. when integrating would push further into saturation. The factor is written
   ``1 / (1 + edot^2 / a)`` so that ``a = inf`` gives exactly 1.
 
-The arithmetic of :func:`step` is plain element-wise array math (no Python objects inside the
-formulas) so that a compiled kernel can mirror it; this module is the readable reference.
+The law is written once, for one cylinder, as the compiled kernel :func:`servo_law`; :func:`step`
+(the Python path, all cylinders) and the compiled loop both call it.
 """
 
 from __future__ import annotations
@@ -37,6 +37,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+from excavsim.model.kernel import kernel
 
 
 def _frozen_array(value, n: int | None = None) -> np.ndarray:
@@ -167,25 +169,58 @@ def step(
     command : (n,) valve command u_k [V], within +-u_max
     state : the memory for the next tick
     """
-    delta = params.period
-    u_max = params.max_command
     error = np.asarray(stroke_reference, dtype=float) - np.asarray(stroke, dtype=float)
-    # First tick: no e_{k-1}, so edot = 0.
-    error_rate = (error - state.previous_error) / delta if state.primed else np.zeros_like(error)
-
-    # Eq. (15) [C]: K_ff acts on the stroke acceleration; leak applied once per tick.
-    candidate = (
-        state.integral
-        + error * delta
-        + params.feedforward_gain * stroke_reference_acceleration * delta
-    ) * leak_factor(error_rate, params.leak_constant)
-    u_candidate = (
-        params.proportional_gain * error + params.integral_gain * candidate + feedforward_command
-    )
-
-    # Anti-windup: hold I when the command is saturated and the error pushes the same way.
-    hold = (np.abs(u_candidate) > u_max) & (np.sign(error) == np.sign(u_candidate))
-    integral = np.where(hold, state.integral, candidate)
-    u = params.proportional_gain * error + params.integral_gain * integral + feedforward_command
-    command = np.clip(u, -u_max, u_max)
+    n = params.n_cylinders
+    acc = np.broadcast_to(np.asarray(stroke_reference_acceleration, dtype=float), (n,))
+    ff = np.broadcast_to(np.asarray(feedforward_command, dtype=float), (n,))
+    command = np.empty(n)
+    integral = np.empty(n)
+    for i in range(n):
+        command[i], integral[i] = servo_law(
+            float(error[i]),
+            float(state.previous_error[i]),
+            bool(state.primed),
+            float(state.integral[i]),
+            float(params.proportional_gain[i]),
+            float(params.integral_gain[i]),
+            float(params.feedforward_gain[i]),
+            float(params.leak_constant[i]),
+            float(acc[i]),
+            float(ff[i]),
+            float(params.period),
+            float(params.max_command),
+        )
     return command, StrokeServoState(integral=integral, previous_error=error, primed=True)
+
+
+@kernel
+def servo_law(
+    error,
+    previous_error,
+    primed,
+    integral,
+    kp,
+    ki,
+    kff,
+    leak,
+    stroke_acc,
+    feedforward,
+    delta,
+    u_max,
+):
+    """Eq. (15) for one cylinder: ``(command, integral)`` after this tick (module docstring).
+
+    ``error`` e_k = x_pd - x_p [m]; ``previous_error`` e_{k-1} (unused before the first tick,
+    ``primed`` False: edot = 0); ``integral`` I_{k-1} [m s]; gains K_p [V/m], K_i [V/(m s)],
+    K_ff [s^2]; ``leak`` a [(m/s)^2] (inf: linear PI); ``stroke_acc`` xdd_pd [m/s^2];
+    ``feedforward`` u_ff [V]; ``delta`` [s]; ``u_max`` [V].
+    """
+    rate = (error - previous_error) / delta if primed else 0.0
+    factor = 1.0 / (1.0 + rate * rate / leak)  # a / (a + edot^2), 1 for a = inf
+    candidate = (integral + error * delta + kff * stroke_acc * delta) * factor  # Eq. (15) [C]
+    u_candidate = kp * error + ki * candidate + feedforward
+    # anti-windup: hold I when the command is saturated and the error pushes the same way
+    if not (abs(u_candidate) > u_max and np.sign(error) == np.sign(u_candidate)):
+        integral = candidate
+    u = kp * error + ki * integral + feedforward
+    return min(max(u, -u_max), u_max), integral

@@ -33,6 +33,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from excavsim.model.kernel import kernel
+
 if TYPE_CHECKING:
     from excavsim.model.machine import Machine
 
@@ -127,15 +129,26 @@ def step(
     torque : (n,) tau_k [N m]
     state : memory for the next tick (``disturbance_estimate`` holds H^_k)
     """
-    d_tilde = params.inertia_estimate
-    q = np.asarray(joint_angle, dtype=float)
-    tau_prev = state.torque_prev if applied_torque_prev is None else np.asarray(applied_torque_prev)
-    accel_prev = (q - 2.0 * state.joint_angle_prev + state.joint_angle_prev2) / params.period**2
-    disturbance = tau_prev - state.external_torque_prev - d_tilde @ accel_prev  # Eq. (4) [C]
-    tau_e = np.asarray(external_torque, dtype=float)
-    torque = (
-        d_tilde @ np.asarray(acceleration_command, dtype=float) + disturbance + tau_e
-    )  # Eq. (22)
+    d_tilde = np.ascontiguousarray(params.inertia_estimate, dtype=float)
+    n = d_tilde.shape[0]
+    q = np.ascontiguousarray(joint_angle, dtype=float)
+    tau_prev = state.torque_prev if applied_torque_prev is None else applied_torque_prev
+    tau_e = np.ascontiguousarray(external_torque, dtype=float)
+    torque = np.empty(n)
+    disturbance = np.empty(n)
+    tde_law(
+        d_tilde.reshape(n * n),
+        q,
+        np.ascontiguousarray(state.joint_angle_prev, dtype=float),
+        np.ascontiguousarray(state.joint_angle_prev2, dtype=float),
+        np.ascontiguousarray(tau_prev, dtype=float),
+        np.ascontiguousarray(state.external_torque_prev, dtype=float),
+        np.ascontiguousarray(acceleration_command, dtype=float),
+        tau_e,
+        float(params.period),
+        torque,
+        disturbance,
+    )
     new_state = TimeDelayState(
         joint_angle_prev=q.copy(),
         joint_angle_prev2=state.joint_angle_prev,
@@ -144,6 +157,30 @@ def step(
         disturbance_estimate=disturbance,
     )
     return torque, new_state
+
+
+@kernel
+def tde_law(
+    d_tilde, q, q_prev, q_prev2, tau_prev, tau_e_prev, u_acc, tau_e, delta, torque, disturbance
+):
+    """Eqs. (4) and (22) [C] into ``torque`` and ``disturbance`` (n,), n joints.
+
+    ``d_tilde`` D~ (n*n,) row-major [kg m^2]; ``q``, ``q_prev``, ``q_prev2`` theta_k, theta_{k-1},
+    theta_{k-2} [rad]; ``tau_prev`` the torque applied over the previous tick and ``tau_e_prev``
+    tau_e,{k-1} [N m]; ``u_acc`` U_k [rad/s^2]; ``tau_e`` tau_e,k [N m]; ``delta`` [s]. H^_k =
+    tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1} with qdd_{k-1} from the backward second difference;
+    tau_k = D~ U_k + H^_k + tau_e,k.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        d_acc = 0.0
+        d_u = 0.0
+        for j in range(n):
+            acc_j = (q[j] - 2.0 * q_prev[j] + q_prev2[j]) / (delta * delta)
+            d_acc += d_tilde[n * i + j] * acc_j
+            d_u += d_tilde[n * i + j] * u_acc[j]
+        disturbance[i] = tau_prev[i] - tau_e_prev[i] - d_acc  # Eq. (4) [C]
+        torque[i] = d_u + disturbance[i] + tau_e[i]  # Eq. (22)
 
 
 def joint_acceleration_command(

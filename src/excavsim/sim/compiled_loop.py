@@ -16,7 +16,10 @@ import numba as nb
 import numpy as np
 
 from excavsim.control import cascade
+from excavsim.control.servo import servo_law
+from excavsim.control.tde import tde_law
 from excavsim.control.tick_outputs import TICK_OUTPUTS
+from excavsim.control.valve_feedforward import valve_feedforward_law
 from excavsim.model import compiled_plant
 from excavsim.model.compiled_plant import (
     AREA_HEAD,
@@ -382,20 +385,14 @@ def _tde(C, S, dt_off, mem, q, u_acc, J, force, tau_prev_off, out, work):
     tau_e = J_xy^T ``force``; ``tau_prev_off`` says where in S the torque of the previous tick is
     (the estimator's own command, or the measured torque on the machine). ``work`` (>= 2, 3).
     """
-    delta = C[PERIOD]
-    acc = work[0]
     tau_e = work[1]
     for i in range(3):
         tau_e[i] = J[0, i] * force[0] + J[1, i] * force[1]
-        acc[i] = (q[i] - 2.0 * S[mem + i] + S[mem + 3 + i]) / (delta * delta)
-    for i in range(3):
-        dacc = 0.0
-        du = 0.0
-        for j in range(3):
-            dacc += C[dt_off + 3 * i + j] * acc[j]
-            du += C[dt_off + 3 * i + j] * u_acc[j]
-        disturbance = S[tau_prev_off + i] - S[mem + 9 + i] - dacc
-        out[i] = du + disturbance + tau_e[i]
+    tde_law(
+        C[dt_off : dt_off + 9], q, S[mem : mem + 3], S[mem + 3 : mem + 6],
+        S[tau_prev_off : tau_prev_off + 3], S[mem + 9 : mem + 12], u_acc, tau_e, C[PERIOD],
+        out, work[0],
+    )  # fmt: skip
     for i in range(3):
         S[mem + 3 + i] = S[mem + i]
         S[mem + i] = q[i]
@@ -405,20 +402,13 @@ def _tde(C, S, dt_off, mem, q, u_acc, J, force, tau_prev_off, out, work):
 
 @_jit
 def _valve_feedforward(P, force, rate, out):
-    """cascade.valve_feedforward: command for a stroke rate against a load (spec 4.6)."""
-    ps, pt, floor = P[P_SUPPLY], P[P_TANK], P[P_LIN]
+    """The valve feed-forward (:func:`~excavsim.control.valve_feedforward.valve_feedforward_law`)
+    of the three cylinders into ``out``."""
     for i in range(3):
-        a1, a2 = P[AREA_HEAD + i], P[AREA_ROD + i]
-        ro = P[METER_OUT_RATIO + i]
-        gain = P[VALVE_COEFF + i] * P[VALVE_GAIN + i]
-        if rate[i] >= 0.0:
-            alpha2 = (a2 / (a1 * ro)) ** 2
-            p1 = (force[i] + a2 * pt + a2 * alpha2 * ps) / (a1 + a2 * alpha2)
-            out[i] = a1 * rate[i] / (gain * math.sqrt(max(ps - p1, floor)))
-        else:
-            alpha2 = (a2 * ro / a1) ** 2
-            p2 = (a1 * pt + a1 * ps / alpha2 - force[i]) / (a2 + a1 / alpha2)
-            out[i] = a2 * rate[i] / (gain * math.sqrt(max(ps - p2, floor)))
+        out[i] = valve_feedforward_law(
+            force[i], rate[i], P[AREA_HEAD + i], P[AREA_ROD + i], P[METER_OUT_RATIO + i],
+            P[VALVE_COEFF + i] * P[VALVE_GAIN + i], P[P_SUPPLY], P[P_TANK], P[P_LIN],
+        )  # fmt: skip
 
 
 @_jit
@@ -429,15 +419,10 @@ def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
     primed = S[S_PRIMED] != 0.0
     for i in range(3):
         e = stroke_ref[i] - stroke[i]
-        rate = (e - S[S_EPREV + i]) / delta if primed else 0.0
-        leak = 1.0 / (1.0 + rate * rate / C[LEAK + i])
-        candidate = (S[S_INT + i] + e * delta + C[KFF + i] * stroke_acc[i] * delta) * leak
-        u_c = C[KP + i] * e + C[KI + i] * candidate + feedforward[i]
-        hold = abs(u_c) > u_max and np.sign(e) == np.sign(u_c)
-        if not hold:
-            S[S_INT + i] = candidate
-        v = C[KP + i] * e + C[KI + i] * S[S_INT + i] + feedforward[i]
-        u[i] = min(max(v, -u_max), u_max)
+        u[i], S[S_INT + i] = servo_law(
+            e, S[S_EPREV + i], primed, S[S_INT + i], C[KP + i], C[KI + i], C[KFF + i],
+            C[LEAK + i], stroke_acc[i], feedforward[i], delta, u_max,
+        )  # fmt: skip
         S[S_EPREV + i] = e
     S[S_PRIMED] = 1.0
 
