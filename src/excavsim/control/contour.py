@@ -36,6 +36,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from excavsim.model.kernel import kernel
+
 
 def path_direction(start: np.ndarray, end: np.ndarray) -> tuple[float, float]:
     """Direction cosines (C_x, C_y) = (t_y, t_x) of the segment start -> end (Eq. 16).
@@ -91,8 +93,15 @@ def contour_error_from_reference(point, reference, c_x: float, c_y: float) -> np
     reference : (2,) or (N, 2) a point of the line, e.g. the commanded tip position X_c [m]
     c_x, c_y : direction cosines of the path [-]
     """
-    d = np.asarray(reference, dtype=float) - np.asarray(point, dtype=float)
-    return -c_x * d[..., 0] + c_y * d[..., 1]
+    x = np.asarray(point, dtype=float)
+    r = np.asarray(reference, dtype=float)
+    return contour_error_law.py_func(x[..., 0], x[..., 1], r[..., 0], r[..., 1], c_x, c_y)
+
+
+@kernel
+def contour_error_law(x, y, ref_x, ref_y, c_x, c_y):
+    """eps = n . (X_ref - X) with n = (-C_x, C_y) (spec section 4.4; element-wise via ``py_func``)."""
+    return -c_x * (ref_x - x) + c_y * (ref_y - y)
 
 
 class ContourError(NamedTuple):
@@ -208,6 +217,17 @@ def contour_compensation(
     scale = abs(a * d) + abs(b * c)
     if not (np.isfinite(det) and abs(det) > 1e-12 * scale):
         raise ValueError(f"contour_compensation: boom-arm Jacobian J12 is singular (det = {det:g})")
-    r0 = -weights[0] * c_x * contour_error  # Eq. (18): subtract in x ...
-    r1 = weights[1] * c_y * contour_error  # ... and add in y
-    return np.array([(d * r0 - b * r1) / det, (-c * r0 + a * r1) / det, 0.0])
+    d0, d1 = compensation_law(
+        float(a), float(b), float(c), float(d), float(contour_error), float(c_x), float(c_y),
+        float(weights[0]), float(weights[1]),
+    )  # fmt: skip
+    return np.array([d0, d1, 0.0])
+
+
+@kernel
+def compensation_law(j00, j01, j10, j11, eps, c_x, c_y, w1, w2):
+    """Eq. (18) [C]: (Delta theta_1, Delta theta_2) = J12^-1 [-w1 C_x eps, w2 C_y eps]^T [rad]."""
+    det = j00 * j11 - j01 * j10
+    r0 = -w1 * c_x * eps  # Eq. (18): subtract in x ...
+    r1 = w2 * c_y * eps  # ... and add in y
+    return (j11 * r0 - j01 * r1) / det, (-j10 * r0 + j00 * r1) / det

@@ -37,6 +37,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from excavsim.model.kernel import kernel
+
 
 def _frozen_array(value, n: int) -> np.ndarray:
     a = np.broadcast_to(np.array(value, dtype=float), (n,)).copy()
@@ -130,19 +132,49 @@ def step(
     acceleration : (n,) V_k [m/s^2], the commanded tip acceleration (input of Eq. 23)
     state : (X_c, Xdot_c, w) for the next tick
     """
-    delta = params.period
-    force_error = np.asarray(desired_force, dtype=float) - np.asarray(measured_force, dtype=float)
-    rate_error = np.asarray(environment_velocity, dtype=float) - state.velocity  # epsdot_c
-    # Eq. (21) force branch [C]: environment acceleration added.
-    acceleration = (
-        environment_acceleration
-        + (params.damping * (rate_error + state.adaptive_offset) + force_error) / params.mass
-    )
-    # Eq. (20) adaptive law: w_{k+1} = w_k + eta (F_d - F_e,k) / B.
-    adaptive_offset = state.adaptive_offset + params.adaptation_gain * force_error / params.damping
-    velocity = state.velocity + acceleration * delta
-    position = state.position + velocity * delta
+    n = state.position.shape[0]
+    fd = np.broadcast_to(np.asarray(desired_force, dtype=float), (n,))
+    f = np.broadcast_to(np.asarray(measured_force, dtype=float), (n,))
+    ve = np.broadcast_to(np.asarray(environment_velocity, dtype=float), (n,))
+    ae = np.broadcast_to(np.asarray(environment_acceleration, dtype=float), (n,))
+    mass = np.broadcast_to(params.mass, (n,))
+    damping = np.broadcast_to(params.damping, (n,))
+    eta = np.broadcast_to(params.adaptation_gain, (n,))
+    acceleration, position, velocity, adaptive_offset = (np.empty(n) for _ in range(4))
+    for a in range(n):
+        acceleration[a], position[a], velocity[a], adaptive_offset[a] = admittance_law(
+            float(state.position[a]),
+            float(state.velocity[a]),
+            float(state.adaptive_offset[a]),
+            float(ve[a]),
+            float(ae[a]),
+            float(fd[a]),
+            float(f[a]),
+            float(mass[a]),
+            float(damping[a]),
+            float(eta[a]),
+            float(params.period),
+        )
     return acceleration, ImpedanceState(position, velocity, adaptive_offset)
+
+
+@kernel
+def admittance_law(position, velocity, w, env_velocity, env_acceleration, fd, f, m, b, eta, delta):
+    """Eqs. (20)-(21) [C] on one axis: ``(V, X_c, Xdot_c, w)`` after this tick.
+
+    ``position``, ``velocity`` X_c, Xdot_c [m, m/s] and ``w`` [m/s] before the tick;
+    ``env_velocity``, ``env_acceleration`` Xdothat_e, Xddhat_e; ``fd``, ``f`` F_d and F_e,k [N];
+    ``m``, ``b`` the target M [kg], B [N s/m]; ``eta`` [-]; ``delta`` [s]. V is the commanded
+    acceleration (the input of Eq. 23); X_c, Xdot_c integrate it (explicit Euler), and the
+    reference model's use (paper architecture) takes V and w only.
+    """
+    force_error = fd - f
+    rate_error = env_velocity - velocity  # epsdot_c
+    # Eq. (21) force branch [C]: environment acceleration added
+    acceleration = env_acceleration + (b * (rate_error + w) + force_error) / m
+    w_next = w + eta * force_error / b  # Eq. (20): w_{k+1} = w_k + eta (F_d - F_e,k) / B
+    velocity_next = velocity + acceleration * delta
+    return acceleration, position + velocity_next * delta, velocity_next, w_next
 
 
 def position_control_acceleration(
@@ -166,11 +198,19 @@ def position_control_acceleration(
     -------
     (n,) commanded acceleration V [m/s^2]
     """
-    return (
-        np.asarray(reference_acceleration, dtype=float)
-        + damping_gain * np.asarray(velocity_error, dtype=float)
-        + stiffness_gain * np.asarray(position_error, dtype=float)
+    return position_branch.py_func(
+        np.asarray(reference_acceleration, dtype=float),
+        np.asarray(velocity_error, dtype=float),
+        np.asarray(position_error, dtype=float),
+        stiffness_gain,
+        damping_gain,
     )
+
+
+@kernel
+def position_branch(reference_acceleration, velocity_error, position_error, kp, kd):
+    """Eq. (21) position branch, V = Xdd_d + K_D edot + K_P e (element-wise through ``py_func``)."""
+    return reference_acceleration + kd * velocity_error + kp * position_error
 
 
 def ideal_tracking_polynomial(

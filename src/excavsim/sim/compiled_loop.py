@@ -16,6 +16,8 @@ import numba as nb
 import numpy as np
 
 from excavsim.control import cascade
+from excavsim.control.contour import compensation_law, contour_error_law
+from excavsim.control.impedance import admittance_law, position_branch
 from excavsim.control.servo import servo_law
 from excavsim.control.tde import tde_law
 from excavsim.control.tick_outputs import TICK_OUTPUTS
@@ -497,13 +499,10 @@ def controller_step(
     if C[ARCH] == 0.0:
         # Mode A: admittance (Eqs. 20-21 [C]) with the measured force
         for a in range(2):
-            ferr = C[FORCE_D + a] - force[a]
-            rate_err = ref_vel[a] - S[S_VC + a]
-            acc = ref_acc[a] + (C[IMP_B + a] * (rate_err + S[S_W + a]) + ferr) / C[IMP_M + a]
-            S[S_W + a] = S[S_W + a] + C[IMP_ETA + a] * ferr / C[IMP_B + a]
-            S[S_VC + a] = S[S_VC + a] + acc * delta
-            S[S_XC + a] = S[S_XC + a] + S[S_VC + a] * delta
-            v[a] = acc
+            v[a], S[S_XC + a], S[S_VC + a], S[S_W + a] = admittance_law(
+                S[S_XC + a], S[S_VC + a], S[S_W + a], ref_vel[a], ref_acc[a], C[FORCE_D + a],
+                force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
+            )  # fmt: skip
         v[2] = 0.0
         if not inverse(P, S[S_XC], S[S_XC + 1], orientation, q_c):
             return False
@@ -531,12 +530,12 @@ def controller_step(
         for i in range(3):
             tip_rate[i] = J[i, 0] * mqd[0] + J[i, 1] * mqd[1] + J[i, 2] * mqd[2]
         _model_force(E, t, tip, tip_rate, env_pos, env_vel, model_force)
-        for a in range(2):
-            ferr = C[FORCE_D + a] - model_force[a]
-            rate_err = ref_vel[a] - tip_rate[a]
-            v[a] = ref_acc[a] + (C[IMP_B + a] * (rate_err + S[S_W + a]) + ferr) / C[IMP_M + a]
-            S[S_W + a] = S[S_W + a] + C[IMP_ETA + a] * ferr / C[IMP_B + a]
-        v[2] = 0.0 + C[ORI_KD] * (-tip_rate[2]) + C[ORI_KP] * (orientation - tip[2])
+        for a in range(2):  # Eq. (21) force branch on the model's tip state (its V and w)
+            v[a], _, _, S[S_W + a] = admittance_law(
+                tip[a], tip_rate[a], S[S_W + a], ref_vel[a], ref_acc[a], C[FORCE_D + a],
+                model_force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
+            )  # fmt: skip
+        v[2] = position_branch(0.0, -tip_rate[2], orientation - tip[2], C[ORI_KP], C[ORI_KD])
         jacobian_dot_from(P, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], mqd, Jd)
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
@@ -557,13 +556,13 @@ def controller_step(
     # contour compensation (Eqs. 16-18 [C]) against the commanded path
     tip_now = W[15]
     forward_and_jacobian(P, q, tip_now, J)
-    eps = -c_x * (tip_c[0] - tip_now[0]) + c_y * (tip_c[1] - tip_now[1])
-    det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-    r0 = -C[WEIGHTS] * c_x * eps
-    r1 = C[WEIGHTS + 1] * c_y * eps
+    eps = contour_error_law(tip_now[0], tip_now[1], tip_c[0], tip_c[1], c_x, c_y)
+    dq0, dq1 = compensation_law(
+        J[0, 0], J[0, 1], J[1, 0], J[1, 1], eps, c_x, c_y, C[WEIGHTS], C[WEIGHTS + 1]
+    )
     joint_ref = W[21]
-    joint_ref[0] = q_c[0] + (J[1, 1] * r0 - J[0, 1] * r1) / det
-    joint_ref[1] = q_c[1] + (-J[1, 0] * r0 + J[0, 0] * r1) / det
+    joint_ref[0] = q_c[0] + dq0
+    joint_ref[1] = q_c[1] + dq1
     joint_ref[2] = q_c[2]
     # stroke references
     compiled_plant.cylinder_geometry(P, joint_ref, length, arm)
