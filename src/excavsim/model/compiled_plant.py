@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
+from excavsim.model import kinematics
 from excavsim.model.plant_state import PLANT_STATE
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
@@ -660,20 +661,7 @@ def cylinder_geometry(P, q, out_length, out_arm):
 @_jit_inline
 def _tip_state(P, x):
     """Tip pose and velocity (x, y, gamma, xdot, ydot) of plant state ``x`` (Eq. 2 and J qdot)."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    ph1 = x[0]
-    ph2 = x[0] + x[1]
-    ph3 = ph2 + x[2]
-    s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
-    c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
-    w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
-    return (
-        l1 * c1 + l2 * c2 + l3 * c3,
-        l1 * s1 + l2 * s2 + l3 * s3,
-        ph3,
-        -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123),
-        l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123,
-    )
+    return kinematics.tip_state(P[LINK_LENGTH : LINK_LENGTH + 3], x)
 
 
 @_jit

@@ -18,12 +18,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from excavsim.model.kernel import kernel
+
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
 
 
 # |c2| may exceed 1 by rounding alone when the wrist is exactly at full stretch or fold.
-_REACH_ROUNDING = 1e-12
+REACH_ROUNDING = 1e-12  # [-] of cos(theta2): a pose this close to the reach limit is in reach
 
 
 class UnreachableError(ValueError):
@@ -37,14 +39,14 @@ def _joint_vector(value, name: str) -> np.ndarray:
     return a
 
 
+def _lengths(machine: Machine) -> np.ndarray:
+    """The link lengths (l1, l2, l3) [m] as the kernels take them (C-contiguous float64)."""
+    return np.ascontiguousarray(machine.link_length, dtype=float)
+
+
 def _link_angles(q: np.ndarray) -> np.ndarray:
     """Absolute link angles (phi1, phi2, phi3) [rad], shape (3,), from relative joint angles."""
     return np.cumsum(q)
-
-
-def _wrap(angle):
-    """Angle (a float or an array of them) wrapped to [-pi, pi) [rad]."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def forward(machine: Machine, q) -> np.ndarray:
@@ -135,22 +137,16 @@ def inverse(machine: Machine, x: float, y: float, gamma: float) -> np.ndarray:
     """
     if not all(math.isfinite(v) for v in (x, y, gamma)):
         raise ValueError(f"tip pose (x, y, gamma) = ({x}, {y}, {gamma}): not finite")
-    l1, l2, l3 = (float(v) for v in machine.link_length)
-    # Spec section 3: wrist point (bucket pin)
-    x_w = x - l3 * math.cos(gamma)
-    y_w = y - l3 * math.sin(gamma)
-    c2 = (x_w * x_w + y_w * y_w - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    if not abs(c2) <= 1.0 + _REACH_ROUNDING:
+    out = np.empty(3)
+    if not inverse_into(_lengths(machine), float(x), float(y), float(gamma), out):
+        l1, l2, l3 = (float(v) for v in machine.link_length)
+        x_w, y_w = x - l3 * math.cos(gamma), y - l3 * math.sin(gamma)
         raise UnreachableError(
             f"tip pose (x, y, gamma) = ({x:.3f} m, {y:.3f} m, {math.degrees(gamma):.2f} deg) "
             f"is out of reach: wrist distance {math.hypot(x_w, y_w):.3f} m, "
             f"outside the boom-arm reach {abs(l1 - l2):.3f} .. {l1 + l2:.3f} m"
         )
-    theta2 = -math.acos(min(1.0, max(-1.0, c2)))  # elbow-up branch
-    theta1 = math.atan2(y_w, x_w) - math.atan2(l2 * math.sin(theta2), l1 + l2 * math.cos(theta2))
-    theta1 = _wrap(theta1)
-    theta3 = _wrap(gamma - theta1 - theta2)
-    return np.array([theta1, theta2, theta3])
+    return out
 
 
 def inverse_batch(machine: Machine, points, gamma: float) -> np.ndarray:
@@ -159,18 +155,9 @@ def inverse_batch(machine: Machine, points, gamma: float) -> np.ndarray:
     Rows that cannot be reached are NaN (no exception): for validation over dense samplings of a
     path. ``tests/test_kinematics.py`` holds it equal to :func:`inverse`.
     """
-    p = np.atleast_2d(np.asarray(points, dtype=float))
-    l1, l2, l3 = (float(v) for v in machine.link_length)
-    x_w = p[:, 0] - l3 * math.cos(gamma)
-    y_w = p[:, 1] - l3 * math.sin(gamma)
-    c2 = (x_w * x_w + y_w * y_w - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    reachable = np.abs(c2) <= 1.0 + _REACH_ROUNDING
-    theta2 = -np.arccos(np.clip(c2, -1.0, 1.0))
-    theta1 = np.arctan2(y_w, x_w) - np.arctan2(l2 * np.sin(theta2), l1 + l2 * np.cos(theta2))
-    theta1 = _wrap(theta1)
-    theta3 = _wrap(gamma - theta1 - theta2)
-    q = np.column_stack([theta1, theta2, theta3])
-    q[~reachable] = np.nan
+    p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+    q = np.empty((p.shape[0], 3))
+    inverse_rows(_lengths(machine), p, float(gamma), q)
     return q
 
 
@@ -226,3 +213,173 @@ def jacobian_dot(machine: Machine, q, qd) -> np.ndarray:
     lc = (l * np.cos(phi) * phid)[::-1].cumsum()[::-1]
     ls = (l * np.sin(phi) * phid)[::-1].cumsum()[::-1]
     return np.array([-lc, -ls, np.zeros(3)])
+
+
+# --------------------------------------------------------------------------- the laws, compiled
+# The kinematic laws as kernels (excavsim.model.kernel) on the link lengths ``lengths`` (l1, l2,
+# l3) [m]: the compiled loop and the plant core call these; :func:`inverse` and
+# :func:`inverse_batch` above are these kernels too. :func:`forward`, :func:`jacobian` and
+# :func:`jacobian_dot` above keep their vector (numpy) form: evaluated by the kernels, the Python
+# reference and the controller's initial state would move by an ulp and the built-in metrics by
+# ~1e-11 relative, against the redesign's 1e-12 contract; tests/test_kinematics.py holds the two
+# forms equal (docs/architecture.md, "What is still written twice").
+
+
+@kernel
+def link_sines(q):
+    """(sin, cos) of the three absolute link angles phi1 = theta1, phi2, phi3 (6 floats)."""
+    p1 = q[0]
+    p2 = q[0] + q[1]
+    p3 = p2 + q[2]
+    return math.sin(p1), math.cos(p1), math.sin(p2), math.cos(p2), math.sin(p3), math.cos(p3)
+
+
+@kernel
+def forward_from(lengths, q, sin1, cos1, sin2, cos2, sin3, cos3, out):
+    """Eq. (2): the tip pose (x, y, gamma) into ``out`` (3,), from :func:`link_sines`."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    out[0] = l1 * cos1 + l2 * cos2 + l3 * cos3
+    out[1] = l1 * sin1 + l2 * sin2 + l3 * sin3
+    out[2] = q[0] + q[1] + q[2]
+
+
+@kernel
+def jacobian_from(lengths, sin1, cos1, sin2, cos2, sin3, cos3, J):
+    """The tip Jacobian d(x, y, gamma)/d(theta) into ``J`` (3, 3), from :func:`link_sines`."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
+    c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
+    J[0, 0] = -(s1 + s2 + s3)
+    J[0, 1] = -(s2 + s3)
+    J[0, 2] = -s3
+    J[1, 0] = c1 + c2 + c3
+    J[1, 1] = c2 + c3
+    J[1, 2] = c3
+    J[2, 0] = 1.0
+    J[2, 1] = 1.0
+    J[2, 2] = 1.0
+
+
+@kernel
+def jacobian_dot_from(lengths, sin1, cos1, sin2, cos2, sin3, cos3, qd, Jd):
+    """dJ/dt along the joint velocity ``qd`` into ``Jd`` (3, 3), from :func:`link_sines`."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    w1 = qd[0]
+    w2 = qd[0] + qd[1]
+    w3 = w2 + qd[2]
+    c1, c2, c3 = l1 * cos1 * w1, l2 * cos2 * w2, l3 * cos3 * w3
+    s1, s2, s3 = l1 * sin1 * w1, l2 * sin2 * w2, l3 * sin3 * w3
+    Jd[0, 0] = -(c1 + c2 + c3)
+    Jd[0, 1] = -(c2 + c3)
+    Jd[0, 2] = -c3
+    Jd[1, 0] = -(s1 + s2 + s3)
+    Jd[1, 1] = -(s2 + s3)
+    Jd[1, 2] = -s3
+    Jd[2, 0] = 0.0
+    Jd[2, 1] = 0.0
+    Jd[2, 2] = 0.0
+
+
+@kernel
+def forward_into(lengths, q, out):
+    """Eq. (2): the tip pose (x, y, gamma) at joint angles ``q`` into ``out`` (3,)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    forward_from(lengths, q, s1, c1, s2, c2, s3, c3, out)
+
+
+@kernel
+def jacobian_into(lengths, q, J):
+    """The tip Jacobian at ``q`` into ``J`` (3, 3)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    jacobian_from(lengths, s1, c1, s2, c2, s3, c3, J)
+
+
+@kernel
+def jacobian_dot_into(lengths, q, qd, Jd):
+    """dJ/dt at ``q`` along ``qd`` into ``Jd`` (3, 3)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    jacobian_dot_from(lengths, s1, c1, s2, c2, s3, c3, qd, Jd)
+
+
+@kernel
+def forward_and_jacobian(lengths, q, out, J):
+    """:func:`forward_into` and :func:`jacobian_into` from one set of sines (returned, for
+    :func:`jacobian_dot_from`)."""
+    s1, c1, s2, c2, s3, c3 = link_sines(q)
+    forward_from(lengths, q, s1, c1, s2, c2, s3, c3, out)
+    jacobian_from(lengths, s1, c1, s2, c2, s3, c3, J)
+    return s1, c1, s2, c2, s3, c3
+
+
+@kernel
+def tip_state(lengths, x):
+    """Tip pose and velocity (x, y, gamma, xdot, ydot) of a plant state ``x`` (Eq. 2 and J qdot)."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    ph1 = x[0]
+    ph2 = x[0] + x[1]
+    ph3 = ph2 + x[2]
+    s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
+    c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
+    w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
+    return (
+        l1 * c1 + l2 * c2 + l3 * c3,
+        l1 * s1 + l2 * s2 + l3 * s3,
+        ph3,
+        -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123),
+        l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123,
+    )
+
+
+@kernel
+def solve3(A, b, out):
+    """Solve the 3x3 system A out = b by Cramer's rule (J is far from singular on the task)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    out[0] = (
+        b[0] * c00
+        + A[0, 1] * (A[1, 2] * b[2] - b[1] * A[2, 2])
+        + A[0, 2] * (b[1] * A[2, 1] - A[1, 1] * b[2])
+    ) / det
+    out[1] = (
+        A[0, 0] * (b[1] * A[2, 2] - A[1, 2] * b[2])
+        + b[0] * c01
+        + A[0, 2] * (A[1, 0] * b[2] - b[1] * A[2, 0])
+    ) / det
+    out[2] = (
+        A[0, 0] * (A[1, 1] * b[2] - b[1] * A[2, 1])
+        + A[0, 1] * (b[1] * A[2, 0] - A[1, 0] * b[2])
+        + b[0] * c02
+    ) / det
+
+
+@kernel
+def inverse_into(lengths, x, y, gamma, out):
+    """Elbow-up inverse kinematics (docs/basis.md §3) into ``out`` (3,); False (and NaN) when the
+    wrist point is out of the boom-arm reach (up to a rounding of 1e-12 in cos theta2)."""
+    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
+    xw = x - l3 * math.cos(gamma)
+    yw = y - l3 * math.sin(gamma)
+    c2 = (xw * xw + yw * yw - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+    if not abs(c2) <= 1.0 + REACH_ROUNDING:
+        out[0] = np.nan
+        out[1] = np.nan
+        out[2] = np.nan
+        return False
+    t2 = -math.acos(min(1.0, max(-1.0, c2)))  # elbow-up branch
+    t1 = math.atan2(yw, xw) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    t1 = (t1 + math.pi) % (2.0 * math.pi) - math.pi
+    t3 = gamma - t1 - t2
+    t3 = (t3 + math.pi) % (2.0 * math.pi) - math.pi
+    out[0] = t1
+    out[1] = t2
+    out[2] = t3
+    return True
+
+
+@kernel
+def inverse_rows(lengths, points, gamma, out):
+    """:func:`inverse_into` for each row of ``points`` (N, 2) into ``out`` (N, 3)."""
+    for k in range(points.shape[0]):
+        inverse_into(lengths, points[k, 0], points[k, 1], gamma, out[k])

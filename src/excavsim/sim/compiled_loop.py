@@ -22,7 +22,7 @@ from excavsim.control.servo import servo_law
 from excavsim.control.tde import tde_law
 from excavsim.control.tick_outputs import TICK_OUTPUTS
 from excavsim.control.valve_feedforward import valve_feedforward_law
-from excavsim.model import compiled_plant
+from excavsim.model import compiled_plant, kinematics
 from excavsim.model.compiled_plant import (
     AREA_HEAD,
     AREA_ROD,
@@ -142,138 +142,6 @@ def initial_memory(state: cascade.CascadeState) -> np.ndarray:
 
 # no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model.compiled_plant)
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
-
-
-# ----------------------------------------------------------------------------- kinematics
-@_jit
-def link_sines(q):
-    """(sin, cos) of the three absolute link angles phi1 = theta1, phi2, phi3 (6 floats)."""
-    p1 = q[0]
-    p2 = q[0] + q[1]
-    p3 = p2 + q[2]
-    return math.sin(p1), math.cos(p1), math.sin(p2), math.cos(p2), math.sin(p3), math.cos(p3)
-
-
-@_jit
-def forward_from(P, q, sin1, cos1, sin2, cos2, sin3, cos3, out):
-    """:func:`forward` from the sines and cosines of :func:`link_sines`."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    out[0] = l1 * cos1 + l2 * cos2 + l3 * cos3
-    out[1] = l1 * sin1 + l2 * sin2 + l3 * sin3
-    out[2] = q[0] + q[1] + q[2]
-
-
-@_jit
-def jacobian_from(P, sin1, cos1, sin2, cos2, sin3, cos3, J):
-    """:func:`jacobian` from the sines and cosines of :func:`link_sines`."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
-    c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
-    J[0, 0] = -(s1 + s2 + s3)
-    J[0, 1] = -(s2 + s3)
-    J[0, 2] = -s3
-    J[1, 0] = c1 + c2 + c3
-    J[1, 1] = c2 + c3
-    J[1, 2] = c3
-    J[2, 0] = 1.0
-    J[2, 1] = 1.0
-    J[2, 2] = 1.0
-
-
-@_jit
-def jacobian_dot_from(P, sin1, cos1, sin2, cos2, sin3, cos3, qd, Jd):
-    """:func:`jacobian_dot` from the sines and cosines of :func:`link_sines`."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    w1 = qd[0]
-    w2 = qd[0] + qd[1]
-    w3 = w2 + qd[2]
-    c1, c2, c3 = l1 * cos1 * w1, l2 * cos2 * w2, l3 * cos3 * w3
-    s1, s2, s3 = l1 * sin1 * w1, l2 * sin2 * w2, l3 * sin3 * w3
-    Jd[0, 0] = -(c1 + c2 + c3)
-    Jd[0, 1] = -(c2 + c3)
-    Jd[0, 2] = -c3
-    Jd[1, 0] = -(s1 + s2 + s3)
-    Jd[1, 1] = -(s2 + s3)
-    Jd[1, 2] = -s3
-    Jd[2, 0] = 0.0
-    Jd[2, 1] = 0.0
-    Jd[2, 2] = 0.0
-
-
-@_jit
-def forward(P, q, out):
-    """Tip pose (x, y, gamma) into out (3,) (Eq. 2)."""
-    s1, c1, s2, c2, s3, c3 = link_sines(q)
-    forward_from(P, q, s1, c1, s2, c2, s3, c3, out)
-
-
-@_jit
-def jacobian(P, q, J):
-    """Tip Jacobian (3, 3) of (x, y, gamma) into J (spec section 3)."""
-    s1, c1, s2, c2, s3, c3 = link_sines(q)
-    jacobian_from(P, s1, c1, s2, c2, s3, c3, J)
-
-
-@_jit
-def jacobian_dot(P, q, qd, Jd):
-    """Time derivative of the Jacobian along qd into Jd (3, 3)."""
-    s1, c1, s2, c2, s3, c3 = link_sines(q)
-    jacobian_dot_from(P, s1, c1, s2, c2, s3, c3, qd, Jd)
-
-
-@_jit
-def forward_and_jacobian(P, q, out, J):
-    """:func:`forward` into out and :func:`jacobian` into J, from one set of sines and cosines
-    (returned, for :func:`jacobian_dot_from`)."""
-    s1, c1, s2, c2, s3, c3 = link_sines(q)
-    forward_from(P, q, s1, c1, s2, c2, s3, c3, out)
-    jacobian_from(P, s1, c1, s2, c2, s3, c3, J)
-    return s1, c1, s2, c2, s3, c3
-
-
-@_jit
-def solve3(A, b, out):
-    """Solve the 3x3 system A out = b by Cramer's rule (J is far from singular on the task)."""
-    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
-    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
-    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
-    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
-    out[0] = (
-        b[0] * c00
-        + A[0, 1] * (A[1, 2] * b[2] - b[1] * A[2, 2])
-        + A[0, 2] * (b[1] * A[2, 1] - A[1, 1] * b[2])
-    ) / det
-    out[1] = (
-        A[0, 0] * (b[1] * A[2, 2] - A[1, 2] * b[2])
-        + b[0] * c01
-        + A[0, 2] * (A[1, 0] * b[2] - b[1] * A[2, 0])
-    ) / det
-    out[2] = (
-        A[0, 0] * (A[1, 1] * b[2] - b[1] * A[2, 1])
-        + A[0, 1] * (b[1] * A[2, 0] - A[1, 0] * b[2])
-        + b[0] * c02
-    ) / det
-
-
-@_jit
-def inverse(P, x, y, gamma, out):
-    """Elbow-up inverse kinematics (spec section 3) into out (3,); False when out of reach."""
-    l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    xw = x - l3 * math.cos(gamma)
-    yw = y - l3 * math.sin(gamma)
-    c2 = (xw * xw + yw * yw - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    if c2 > 1.0 or c2 < -1.0:
-        out[:] = np.nan
-        return False
-    t2 = -math.acos(c2)
-    t1 = math.atan2(yw, xw) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
-    t1 = (t1 + math.pi) % (2.0 * math.pi) - math.pi
-    t3 = gamma - t1 - t2
-    t3 = (t3 + math.pi) % (2.0 * math.pi) - math.pi
-    out[0] = t1
-    out[1] = t2
-    out[2] = t3
-    return True
 
 
 # ----------------------------------------------------------------------------- linkage
@@ -458,6 +326,7 @@ def controller_step(
     ``W`` (32, 3), ``J``, ``Jd`` (3, 3) and ``MW`` (7, 6) are scratch buffers allocated once per
     run. Returns False when the commanded tip is out of reach (the run then stops as non-finite).
     """
+    lengths = P[LINK_LENGTH : LINK_LENGTH + 3]
     q = x[0:3]
     length = W[0]
     arm = W[1]
@@ -504,17 +373,17 @@ def controller_step(
                 force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
             )  # fmt: skip
         v[2] = 0.0
-        if not inverse(P, S[S_XC], S[S_XC + 1], orientation, q_c):
+        if not kinematics.inverse_into(lengths, S[S_XC], S[S_XC + 1], orientation, q_c):
             return False
-        jacobian(P, q_c, J)
+        kinematics.jacobian_into(lengths, q_c, J)
         rhs[0] = S[S_VC]
         rhs[1] = S[S_VC + 1]
         rhs[2] = 0.0
-        solve3(J, rhs, qd_c)
-        jacobian_dot(P, q_c, qd_c, Jd)
+        kinematics.solve3(J, rhs, qd_c)
+        kinematics.jacobian_dot_into(lengths, q_c, qd_c, Jd)
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * qd_c[0] + Jd[i, 1] * qd_c[1] + Jd[i, 2] * qd_c[2])
-        solve3(J, rhs, u_acc)  # Eq. (23)
+        kinematics.solve3(J, rhs, u_acc)  # Eq. (23)
         tip_c[0] = S[S_XC]
         tip_c[1] = S[S_XC + 1]
     else:
@@ -525,7 +394,7 @@ def controller_step(
             mq[i] = S[S_MQ + i]
             mqd[i] = S[S_MQD + i]
         tip = W[15]
-        trig = forward_and_jacobian(P, mq, tip, J)
+        trig = kinematics.forward_and_jacobian(lengths, mq, tip, J)
         tip_rate = W[16]
         for i in range(3):
             tip_rate[i] = J[i, 0] * mqd[0] + J[i, 1] * mqd[1] + J[i, 2] * mqd[2]
@@ -536,10 +405,12 @@ def controller_step(
                 model_force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
             )  # fmt: skip
         v[2] = position_branch(0.0, -tip_rate[2], orientation - tip[2], C[ORI_KP], C[ORI_KD])
-        jacobian_dot_from(P, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], mqd, Jd)
+        kinematics.jacobian_dot_from(
+            lengths, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], mqd, Jd
+        )
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
-        solve3(J, rhs, u_acc)  # Eq. (23)
+        kinematics.solve3(J, rhs, u_acc)  # Eq. (23)
         torque = W[18]
         _tde(C, S, DT_MODEL, S_MT_Q1, mq, u_acc, J, model_force, S_MT_TAU, torque, W[19:21])
         _advance_model(P, E, C, t, mq, mqd, torque, env_pos, env_vel, MW)
@@ -549,13 +420,13 @@ def controller_step(
             q_c[i] = mq[i]
             qd_c[i] = mqd[i]
         tip2 = W[15]
-        forward(P, mq, tip2)
+        kinematics.forward_into(lengths, mq, tip2)
         tip_c[0] = tip2[0]
         tip_c[1] = tip2[1]
 
     # contour compensation (Eqs. 16-18 [C]) against the commanded path
     tip_now = W[15]
-    forward_and_jacobian(P, q, tip_now, J)
+    kinematics.forward_and_jacobian(lengths, q, tip_now, J)
     eps = contour_error_law(tip_now[0], tip_now[1], tip_c[0], tip_c[1], c_x, c_y)
     dq0, dq1 = compensation_law(
         J[0, 0], J[0, 1], J[1, 0], J[1, 1], eps, c_x, c_y, C[WEIGHTS], C[WEIGHTS + 1]
