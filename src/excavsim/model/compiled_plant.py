@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 import numba as nb
 import numpy as np
 
+from excavsim.model.environment import CONTACT, KIND_FIXED_GROUND, KIND_SPRING_DAMPER, ground_force
+
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
 
@@ -94,16 +96,18 @@ INV_FRICTION_VELOCITY = 104  # 3: 1 / v_s
 METER_OUT_RATIO = 107  # 3: r, the meter-out edge's coefficient over the meter-in edge's
 N_PARAMS = 110
 
-# Offsets into the flat contact array E (spring-damper of Eq. 24; k(t) = k0 + k1 sin(w t) per axis).
-C_ACTIVE = 0
-C_UNILATERAL = 1
-C_K0 = 2  # 2 slots: x, y
-C_K1 = 4
-C_KW = 6
-C_B0 = 8
-C_B1 = 10
-C_BW = 12
-N_CONTACT = 14
+# Offsets into the flat contact array E, declared by environment.CONTACT (spring-damper of Eq. 24,
+# k(t) = k0 + k1 sin(w t) per axis, then the kind and the fixed ground's numbers).
+C_ACTIVE = CONTACT.offset("active")
+C_UNILATERAL = CONTACT.offset("unilateral")
+C_K0 = CONTACT.offset("stiffness_offset")  # 2 slots: x, y
+C_K1 = CONTACT.offset("stiffness_amplitude")
+C_KW = CONTACT.offset("stiffness_frequency")
+C_B0 = CONTACT.offset("damping_offset")
+C_B1 = CONTACT.offset("damping_amplitude")
+C_BW = CONTACT.offset("damping_frequency")
+C_KIND = CONTACT.offset("kind")  # KIND_SPRING_DAMPER or KIND_FIXED_GROUND
+N_CONTACT = CONTACT.size
 
 
 def core_params(
@@ -187,14 +191,21 @@ def contact_params(
     unilateral: bool,
 ) -> np.ndarray:
     """Pack a spring-damper contact: per axis (offset, amplitude, omega) of stiffness, damping."""
-    E = np.zeros(N_CONTACT)
-    E[C_ACTIVE] = 1.0
-    E[C_UNILATERAL] = 1.0 if unilateral else 0.0
-    for offset, values in zip((C_K0, C_K1, C_KW), stiffness, strict=True):
-        E[offset : offset + 2] = values
-    for offset, values in zip((C_B0, C_B1, C_BW), damping, strict=True):
-        E[offset : offset + 2] = values
-    return E
+    k0, k1, kw = stiffness
+    b0, b1, bw = damping
+    return CONTACT.pack(
+        {
+            "active": 1.0,
+            "unilateral": 1.0 if unilateral else 0.0,
+            "stiffness_offset": k0,
+            "stiffness_amplitude": k1,
+            "stiffness_frequency": kw,
+            "damping_offset": b0,
+            "damping_amplitude": b1,
+            "damping_frequency": bw,
+            "kind": KIND_SPRING_DAMPER,
+        }
+    )
 
 
 def free_space() -> np.ndarray:
@@ -228,9 +239,10 @@ def contact_coefficients(E, t):
     """Eq. (24)'s coefficients at time t: (k_x, k_y, b_x, b_y), each a + b sin(w t).
 
     A damping that varies at its axis's stiffness frequency shares that sine (the paper's case),
-    so an RK4 step evaluates one sine per axis and distinct time. Zeros when no contact.
+    so an RK4 step evaluates one sine per axis and distinct time. Zeros when no contact and for a
+    contact of another kind (the fixed ground has no time-varying coefficients).
     """
-    if E[C_ACTIVE] == 0.0:
+    if E[C_ACTIVE] == 0.0 or E[C_KIND] != KIND_SPRING_DAMPER:
         return 0.0, 0.0, 0.0, 0.0
     kx, bx = _axis_coefficients(E, 0, t)
     ky, by = _axis_coefficients(E, 1, t)
@@ -267,6 +279,18 @@ def _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
         fx = min(fx, 0.0)
         fy = min(fy, 0.0)
     return fx, fy
+
+
+@_jit_inline
+def contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
+    """The contact law of ``E``'s kind: force (fx, fy) [N] of the tip at (tip_x, tip_y) moving at
+    (vx, vy) on the environment. Spring-damper (Eq. 24, :func:`_spring_damper`, coefficients from
+    :func:`contact_coefficients`, environment at ``xe`` moving at ``xed``) or fixed ground
+    (:func:`excavsim.model.environment.ground_force`, which ignores the coefficients and ``xe``).
+    Call only for an active contact."""
+    if E[C_KIND] == KIND_FIXED_GROUND:
+        return ground_force(E, tip_x, tip_y, vx, vy)
+    return _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
 
 
 @_jit_kernel
@@ -355,7 +379,7 @@ def rigid_acceleration(
     G3 = P[RB_G + 2] * co3
     G2 = P[RB_G + 1] * co2 + G3
     G1 = P[RB_G] * co1 + G2
-    # environment (Eq. 24): tau_e = J_xy^T F_e enters with a minus sign
+    # environment (Eq. 24 or the fixed ground): tau_e = J_xy^T F_e enters with a minus sign
     if E[C_ACTIVE] != 0.0:
         j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
         j12 = -(l2 * s2 + l3 * s3)
@@ -367,7 +391,7 @@ def rigid_acceleration(
         tip_y = l1 * s1 + l2 * s2 + l3 * s3
         vx = j11 * w1 + j12 * w2 + j13 * w3
         vy = j21 * w1 + j22 * w2 + j23 * w3
-        fx, fy = _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
+        fx, fy = contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
         tau1 -= j11 * fx + j21 * fy
         tau2 -= j12 * fx + j22 * fy
         tau3 -= j13 * fx + j23 * fy
@@ -700,11 +724,12 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
 
 @_jit_kernel
 def contact_force(P, E, x, t, xe, xed, out):
-    """Contact force (2,) of the tip on the environment at state ``x`` (Eq. 24), into ``out``."""
+    """Contact force (2,) of the tip on the environment at state ``x`` (Eq. 24 or the fixed
+    ground, :func:`contact_law`), into ``out``."""
     out[0] = 0.0
     out[1] = 0.0
     if E[C_ACTIVE] == 0.0:
         return
     tip_x, tip_y, _, vx, vy = _tip_state(P, x)
     kx, ky, bx, by = contact_coefficients(E, t)
-    out[0], out[1] = _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
+    out[0], out[1] = contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)

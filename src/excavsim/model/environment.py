@@ -1,4 +1,5 @@
-"""Contact between the bucket tip and its environment: the paper's spring-damper, paper Eq. (24).
+"""Contact between the bucket tip and its environment: the paper's spring-damper (Eq. 24) and a
+fixed ground.
 
 ``F_e = K_e (X - X_e) + B_e (Xd - Xd_e)`` per axis (x, y) of the vertical plane, with F_e the force
 the *tip exerts on the environment* (spec section 6): pressing into the ground (X below X_e) gives
@@ -7,20 +8,31 @@ damping of each axis are ``a + b sin(omega t)`` (:class:`Sinusoid`), which cover
 constant x axis and its time-varying y axis. The paper's law is bilateral (the surface can pull the
 tip back); the unilateral option clips each axis to ``min(F_e_i, 0)`` (spec section 6).
 
+:class:`FixedGround` is not in the paper: a terrain profile (a polyline in the world frame, ground
+below it) that does not move with the reference; the tip penetrating it meets a unilateral normal
+spring-damper and regularised Coulomb friction (:func:`ground_force`, docs/parts/
+hydraulics_environment.md).
+
 A contact model is anything with ``force(t, x, xdot, x_env, xdot_env) -> (2,)``
-(:class:`ContactModel`); soil models can implement the same protocol. For a compiled plant core the
-spring-damper exposes its numbers as plain arrays (:meth:`SpringDamper.coefficients`) and the law
-itself as :func:`spring_damper_force`, a scalar-loop function that numba can compile unchanged, so
-the compiled and the readable paths evaluate one implementation.
+(:class:`ContactModel`); soil models can implement the same protocol. For the compiled plant core
+a contact model is one flat float64 block laid out by :data:`CONTACT` (the spring-damper's numbers
+first, then the kind and the fixed ground's numbers). The spring-damper exposes its numbers as plain
+arrays (:meth:`SpringDamper.coefficients`) and the law itself as :func:`spring_damper_force`, a
+scalar-loop function that numba can compile unchanged; the fixed ground's law
+:func:`ground_force` is compiled (numba, no allocation) and called both by the compiled core and by
+:meth:`FixedGround.force`, so each law has one implementation.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
 
+import numba as nb
 import numpy as np
+
+from excavsim.model.layout import Field, Layout
 
 
 @dataclass(frozen=True)
@@ -225,3 +237,238 @@ class FreeSpace:
     def force(self, t: float, x, xdot, x_env, xdot_env) -> np.ndarray:
         """Zero force, shape (2,)."""
         return np.zeros(2)
+
+
+# --------------------------------------------------------------------------- the compiled block
+#: Contact kinds of the compiled block's ``kind`` field.
+KIND_SPRING_DAMPER = 0  # Eq. (24), located at X_e (the reference path plus an offset)
+KIND_FIXED_GROUND = 1  # a terrain polyline in the world frame (FixedGround)
+#: Most vertices a fixed-ground profile may have (the block reserves room for this many).
+MAX_GROUND_VERTICES = 64
+
+#: The flat contact block of the compiled core. The spring-damper's numbers keep the offsets they
+#: had before the block was declared (0-13); the kind and the fixed ground's numbers follow. The
+#: ground's segments are stored with their unit tangents and lengths, so the law divides by nothing
+#: but the penetration depth.
+CONTACT = Layout(
+    "contact parameters",
+    (
+        Field("active", 1, "-", "1.0 when a contact model acts, 0.0 in free space"),
+        Field("unilateral", 1, "-", "spring-damper: 1.0 clips each axis to min(F_e_i, 0)"),
+        Field("stiffness_offset", 2, "N/m", "spring-damper K_e = a + b sin(w t): a, per axis"),
+        Field("stiffness_amplitude", 2, "N/m", "spring-damper K_e: b"),
+        Field("stiffness_frequency", 2, "rad/s", "spring-damper K_e: w"),
+        Field("damping_offset", 2, "N*s/m", "spring-damper B_e = a + b sin(w t): a, per axis"),
+        Field("damping_amplitude", 2, "N*s/m", "spring-damper B_e: b"),
+        Field("damping_frequency", 2, "rad/s", "spring-damper B_e: w"),
+        Field("kind", 1, "-", "0 spring-damper (Eq. 24), 1 fixed ground"),
+        Field("normal_stiffness", 1, "N/m", "fixed ground k_n"),
+        Field("normal_damping", 1, "N*s/m", "fixed ground b_n"),
+        Field("friction_coefficient", 1, "-", "fixed ground Coulomb mu"),
+        Field("inverse_slip_velocity", 1, "s/m", "fixed ground 1/v_s of tanh(v_t/v_s)"),
+        Field("vertex_count", 1, "-", "fixed ground: number of profile vertices n"),
+        Field("vertex_x", MAX_GROUND_VERTICES, "m", "fixed ground profile x_i (increasing)"),
+        Field("vertex_y", MAX_GROUND_VERTICES, "m", "fixed ground profile y_i"),
+        Field("tangent_x", MAX_GROUND_VERTICES - 1, "-", "unit tangent of segment i, x"),
+        Field("tangent_y", MAX_GROUND_VERTICES - 1, "-", "unit tangent of segment i, y"),
+        Field("segment_length", MAX_GROUND_VERTICES - 1, "m", "length of segment i"),
+    ),
+)
+# the offsets numba reads (module-level integers are compile-time constants)
+_KIND = CONTACT.offset("kind")
+_K_N = CONTACT.offset("normal_stiffness")
+_B_N = CONTACT.offset("normal_damping")
+_MU = CONTACT.offset("friction_coefficient")
+_INV_VS = CONTACT.offset("inverse_slip_velocity")
+_COUNT = CONTACT.offset("vertex_count")
+_VX = CONTACT.offset("vertex_x")
+_VY = CONTACT.offset("vertex_y")
+_TX = CONTACT.offset("tangent_x")
+_TY = CONTACT.offset("tangent_y")
+_LEN = CONTACT.offset("segment_length")
+assert CONTACT.offset("stiffness_offset") == 2 and _KIND == 14  # the spring-damper stays put
+
+# no allocation, so no reference-counting runtime: callable from the compiled core's kernels
+# (numba's type stubs do not list _nrt)
+_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
+
+
+@_jit_kernel
+def ground_force(E, px, py, vx, vy):
+    """Fixed-ground contact: force (fx, fy) [N] the tip at (px, py) [m] moving at (vx, vy) [m/s]
+    exerts on the ground whose numbers are in the contact block ``E`` (:data:`CONTACT`).
+
+    The profile is the polyline through the vertices, its first and last segments extended to
+    infinity; the ground lies below it. A tip above the profile (``py`` at or above its height at
+    ``px``) feels nothing. Below it, with c the nearest point of the profile:
+
+    * penetration d = |c - p| and the outward normal n = (c - p) / d; d_dot = -n . v;
+    * normal force F_n = max(0, k_n d + b_n d_dot): the ground pushes, never pulls;
+    * tangent t = (n_y, -n_x) (forward along the surface), slip v_t = t . v, friction on the tip
+      -mu F_n tanh(v_t / v_s) t (Coulomb, regularised below the slip velocity v_s);
+    * the ground pushes the tip with F_n n - mu F_n tanh(v_t / v_s) t, so the tip exerts
+      F_e = -F_n n + mu F_n tanh(v_t / v_s) t on it (the sign convention of Eq. 24: pressing
+      down gives F_e,y < 0).
+
+    Scalar code, no allocation; one implementation for the compiled core and
+    :meth:`FixedGround.force`.
+    """
+    n = int(E[_COUNT])
+    # height of the profile at px: the segment whose x-span holds px (end segments extended)
+    j = 0
+    while j < n - 2 and px > E[_VX + j + 1]:
+        j += 1
+    surface = E[_VY + j] + (px - E[_VX + j]) * (E[_TY + j] / E[_TX + j])
+    if not py < surface:
+        return 0.0, 0.0
+    # the nearest point of the profile (first and last segments unbounded outwards)
+    best = math.inf
+    cx = px
+    cy = py
+    for i in range(n - 1):
+        ax = E[_VX + i]
+        ay = E[_VY + i]
+        tx = E[_TX + i]
+        ty = E[_TY + i]
+        s = (px - ax) * tx + (py - ay) * ty
+        if i > 0 and s < 0.0:
+            s = 0.0
+        if i < n - 2 and s > E[_LEN + i]:
+            s = E[_LEN + i]
+        qx = ax + s * tx
+        qy = ay + s * ty
+        d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
+        if d2 < best:
+            best = d2
+            cx = qx
+            cy = qy
+    d = math.sqrt(best)
+    if d == 0.0:
+        return 0.0, 0.0
+    nx = (cx - px) / d
+    ny = (cy - py) / d
+    normal = E[_K_N] * d - E[_B_N] * (nx * vx + ny * vy)
+    if not normal > 0.0:
+        return 0.0, 0.0
+    slip = ny * vx - nx * vy
+    friction = E[_MU] * normal * math.tanh(slip * E[_INV_VS])
+    return -normal * nx + friction * ny, -normal * ny - friction * nx
+
+
+@dataclass(frozen=True, eq=False)
+class FixedGround:
+    """A fixed ground: a terrain profile in the world frame that the tip can press into.
+
+    Not in the paper (which has only Eq. 24): the ground does not move with the reference, its
+    surface is a polyline and the contact is unilateral with Coulomb friction (:func:`ground_force`
+    states the law; docs/parts/hydraulics_environment.md its assumptions).
+
+    Attributes
+    ----------
+    profile : numpy.ndarray, shape (n, 2)
+        Vertices (x_i, y_i) [m] in the world frame (x forward, y up), x strictly increasing,
+        2 <= n <= :data:`MAX_GROUND_VERTICES`; the ground is below the line, which continues
+        beyond the end vertices along the first and last segments.
+    normal_stiffness : float
+        k_n [N/m], > 0.
+    normal_damping : float
+        b_n [N s/m], >= 0.
+    friction_coefficient : float
+        mu [-], >= 0.
+    slip_velocity : float
+        v_s [m/s], > 0: the friction is mu F_n tanh(v_t / v_s), 76 % of mu F_n at v_t = v_s.
+
+    Raises
+    ------
+    ValueError
+        For a profile of the wrong shape, too few or too many vertices, x not strictly
+        increasing, a non-finite number, or a coefficient of the wrong sign.
+    """
+
+    profile: np.ndarray
+    normal_stiffness: float
+    normal_damping: float
+    friction_coefficient: float
+    slip_velocity: float
+    _block: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        profile = np.array(self.profile, dtype=float)
+        if profile.ndim != 2 or profile.shape[1] != 2:
+            raise ValueError(f"FixedGround.profile: expected shape (n, 2), got {profile.shape}")
+        n = profile.shape[0]
+        if not 2 <= n <= MAX_GROUND_VERTICES:
+            raise ValueError(
+                f"FixedGround.profile: needs 2 to {MAX_GROUND_VERTICES} vertices, got {n}"
+            )
+        if not np.all(np.isfinite(profile)):
+            raise ValueError("FixedGround.profile: every vertex must be finite")
+        if not np.all(np.diff(profile[:, 0]) > 0.0):
+            raise ValueError("FixedGround.profile: the vertices' x must be strictly increasing")
+        profile.setflags(write=False)
+        object.__setattr__(self, "profile", profile)
+        for name, positive in (
+            ("normal_stiffness", True),
+            ("normal_damping", False),
+            ("friction_coefficient", False),
+            ("slip_velocity", True),
+        ):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or (value <= 0.0 if positive else value < 0.0):
+                rule = "positive (> 0)" if positive else "finite and >= 0"
+                raise ValueError(f"FixedGround.{name}: must be {rule}, got {value!r}")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_block", self._pack())
+
+    def _pack(self) -> np.ndarray:
+        p = self.profile
+        n = p.shape[0]
+        delta = np.diff(p, axis=0)
+        length = np.hypot(delta[:, 0], delta[:, 1])
+        room = MAX_GROUND_VERTICES
+        vertex_x, vertex_y = np.zeros(room), np.zeros(room)
+        vertex_x[:n], vertex_y[:n] = p[:, 0], p[:, 1]
+        tangent_x, tangent_y, seg = np.zeros(room - 1), np.zeros(room - 1), np.zeros(room - 1)
+        tangent_x[: n - 1] = delta[:, 0] / length
+        tangent_y[: n - 1] = delta[:, 1] / length
+        seg[: n - 1] = length
+        block = CONTACT.pack(
+            {
+                "active": 1.0,
+                "kind": KIND_FIXED_GROUND,
+                "normal_stiffness": self.normal_stiffness,
+                "normal_damping": self.normal_damping,
+                "friction_coefficient": self.friction_coefficient,
+                "inverse_slip_velocity": 1.0 / self.slip_velocity,
+                "vertex_count": n,
+                "vertex_x": vertex_x,
+                "vertex_y": vertex_y,
+                "tangent_x": tangent_x,
+                "tangent_y": tangent_y,
+                "segment_length": seg,
+            }
+        )
+        block.setflags(write=False)
+        return block
+
+    def block(self) -> np.ndarray:
+        """The flat contact block (:data:`CONTACT`) of the compiled core for this ground (a copy)."""
+        return self._block.copy()
+
+    def height(self, x) -> np.ndarray:
+        """The profile's height y [m] at ``x`` [m] (end segments extended), shape of ``x``."""
+        p = self.profile
+        x = np.asarray(x, dtype=float)
+        j = np.clip(np.searchsorted(p[:, 0], x, side="left") - 1, 0, p.shape[0] - 2)
+        slope = (p[j + 1, 1] - p[j, 1]) / (p[j + 1, 0] - p[j, 0])
+        return p[j, 1] + (x - p[j, 0]) * slope
+
+    def force(self, t: float, x, xdot, x_env=None, xdot_env=None) -> np.ndarray:
+        """Force the tip exerts on the ground [N], shape (2,); see :class:`ContactModel`.
+
+        ``t``, ``x_env`` and ``xdot_env`` are not used: the ground is fixed in the world.
+        """
+        p = _plane_vector(x, "x")
+        v = _plane_vector(xdot, "xdot")
+        fx, fy = ground_force(self._block, float(p[0]), float(p[1]), float(v[0]), float(v[1]))
+        return np.array([fx, fy])

@@ -260,10 +260,15 @@ def holding_command(machine: Machine, x: np.ndarray) -> np.ndarray:
 
 
 def contact_params(contact) -> np.ndarray:
-    """The flat contact array of the compiled core for a contact model (None: free space)."""
-    from excavsim.model.environment import FreeSpace
+    """The flat contact array of the compiled core for a contact model (None: free space).
+
+    A :class:`~excavsim.model.environment.FixedGround` packs its own block; any other model is a
+    spring-damper (its ``coefficients()``)."""
+    from excavsim.model.environment import FixedGround, FreeSpace
 
     if contact is None or isinstance(contact, FreeSpace):
         return compiled_plant.free_space()
+    if isinstance(contact, FixedGround):
+        return contact.block()
     c = contact.coefficients()
     return compiled_plant.contact_params(tuple(c.stiffness), tuple(c.damping), c.unilateral)

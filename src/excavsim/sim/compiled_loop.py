@@ -292,13 +292,14 @@ def moment_arm_derivative(P, q, out):
 # ----------------------------------------------------------------------------- controller pieces
 @_jit
 def _model_force(E, t, tip, tip_rate, xe, xed, out):
-    """Contact force (Eq. 24) at the reference model's tip (pose ``tip``, velocity ``tip_rate``)."""
+    """Contact force (Eq. 24 or the fixed ground) at the reference model's tip (pose ``tip``,
+    velocity ``tip_rate``)."""
     out[0] = 0.0
     out[1] = 0.0
     if E[compiled_plant.C_ACTIVE] == 0.0:
         return
     kx, ky, bx, by = compiled_plant.contact_coefficients(E, t)
-    out[0], out[1] = compiled_plant._spring_damper(
+    out[0], out[1] = compiled_plant.contact_law(
         E, kx, ky, bx, by, tip[0], tip[1], tip_rate[0], tip_rate[1], xe, xed
     )
 
