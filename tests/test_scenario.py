@@ -43,6 +43,7 @@ FOLDER = Path(str(resources.files("excavsim") / "data" / "scenarios"))
 MACHINE_TOML = Path(str(resources.files("excavsim") / "data" / "machines" / "paper.toml"))
 ORIGIN = "variant.toml"
 BUILTINS = [
+    "fixed-ground-levelling",
     "hydraulic-levelling",
     "paper-levelling",
     "paper-levelling-wellposed",
@@ -492,7 +493,7 @@ def test_missing_part_of_a_sinusoid(data, part):
         ((), "controller, description, environment, force, machine, machine_overrides, name"),
         (("timing",), "control_period, duration, plant_step"),
         (("path",), "end_time, kind, orientation, points, start_time"),
-        (("environment",), "damping_x, damping_y, enabled, offset, stiffness_x, stiffness_y"),
+        (("environment",), "damping_x, damping_y, enabled, kind, offset, stiffness_x, stiffness_y"),
         (("environment", "stiffness_x"), "amplitude, angular_frequency, frequency_unit, offset"),
         (("force",), "desired"),
         (("controller",), "architecture, contour, impedance, reference_model, servo"),

@@ -9,8 +9,9 @@ once, by the same reader as the machine files (:mod:`excavsim.files.toml_reader`
 Everything that can be known before a run is checked when the file is read, with one line naming
 the dotted key: types, units, signs, vector lengths, the timing rules, and that the task fits the
 machine: every path vertex and a dense sampling of every segment (also shifted by the environment
-offset and by the force loop's rest penetration F_d/K_e) must be reachable by the inverse
-kinematics within the declared joint ranges and cylinder strokes.
+offset and by the force loop's rest penetration F_d/K_e; for a fixed ground, the profile under the
+path plus F_d/k_n instead) must be reachable by the inverse kinematics within the declared joint
+ranges and cylinder strokes.
 
 :meth:`Scenario.with_value` (one value by its dotted TOML key, in the file's units) and
 :meth:`Scenario.replace` (fields of the dataclasses, in SI) both edit the parsed file and read it
@@ -40,7 +41,7 @@ from excavsim.control.trajectory import LinePath, PolylinePath
 from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
 from excavsim.files.units import UNITS
 from excavsim.model import kinematics, linkage
-from excavsim.model.environment import Sinusoid, SpringDamper
+from excavsim.model.environment import MAX_GROUND_VERTICES, FixedGround, Sinusoid, SpringDamper
 from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machines
 
 # Tip-path samples for the reach check: each segment at this spacing or finer [m].
@@ -58,6 +59,13 @@ class ServoKind(enum.Enum):
 
     NPI = "npi"  # nonlinear PI: the integral leaks by a / (a + edot^2) per tick
     PI = "pi"  # linear PI baseline: the same law with a -> infinity
+
+
+class ContactKind(enum.Enum):
+    """The environment's contact law (``[environment] kind``)."""
+
+    SPRING_DAMPER = "spring-damper"  # the paper's Eq. (24), on the reference path plus an offset
+    FIXED_GROUND = "fixed-ground"  # a terrain polyline fixed in the world (not in the paper)
 
 
 class PathKind(enum.Enum):
@@ -157,7 +165,8 @@ class StrokeStepSpec:
 
 @dataclass(frozen=True, eq=False)
 class EnvironmentSpec:
-    """Spring-damper environment of Eq. (24), located at the reference path plus ``offset``.
+    """The environment: the spring-damper of Eq. (24), located at the reference path plus
+    ``offset`` (``kind`` spring-damper, the default), or a fixed ground (``kind`` fixed-ground).
 
     Parameters
     ----------
@@ -166,6 +175,11 @@ class EnvironmentSpec:
     damping : (x, y) B_e(t) [N s/m]
     unilateral : True: the surface can only push, F_e,i = min(., 0)
     offset : (2,) Delta_e, environment = reference path + offset [m]
+    kind : the contact law; for a fixed ground the five spring-damper fields above are unused
+        (zero sinusoids, bilateral, zero offset)
+    ground : the fixed ground (:class:`excavsim.model.environment.FixedGround`: profile [m],
+        normal stiffness [N/m] and damping [N s/m], friction coefficient [-], slip velocity
+        [m/s]) when ``kind`` is fixed-ground, else None
     """
 
     enabled: bool
@@ -173,6 +187,8 @@ class EnvironmentSpec:
     damping: tuple[Sinusoid, Sinusoid]
     unilateral: bool
     offset: np.ndarray
+    kind: ContactKind = ContactKind.SPRING_DAMPER
+    ground: FixedGround | None = None
 
     def __post_init__(self) -> None:
         _set_arrays(self, {"offset": (2,)})
@@ -181,6 +197,17 @@ class EnvironmentSpec:
             if len(value) != 2 or not all(isinstance(s, Sinusoid) for s in value):
                 raise ScenarioError(f"EnvironmentSpec.{name}: must be two Sinusoid (x, y)")
             object.__setattr__(self, name, value)
+        if not isinstance(self.kind, ContactKind):
+            raise ScenarioError(f"EnvironmentSpec.kind: must be a ContactKind, got {self.kind!r}")
+        fixed = self.kind is ContactKind.FIXED_GROUND
+        if fixed and not isinstance(self.ground, FixedGround):
+            raise ScenarioError(
+                f"EnvironmentSpec.ground: kind fixed-ground needs a FixedGround, got {self.ground!r}"
+            )
+        if not fixed and self.ground is not None:
+            raise ScenarioError(
+                "EnvironmentSpec.ground: only used with kind fixed-ground; give None"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -442,12 +469,16 @@ class Scenario:
             return PolylinePath(p.points, p.start_time, p.end_time, p.orientation)
         return None
 
-    def contact(self) -> SpringDamper | None:
-        """The environment's contact model (Eq. 24, :class:`excavsim.model.environment.SpringDamper`),
-        None in free space. It is located at the reference path plus ``environment.offset``."""
+    def contact(self) -> SpringDamper | FixedGround | None:
+        """The environment's contact model, None in free space: the spring-damper of Eq. (24)
+        (:class:`excavsim.model.environment.SpringDamper`, located at the reference path plus
+        ``environment.offset``) or the fixed ground (:class:`excavsim.model.environment.FixedGround`,
+        fixed in the world)."""
         env = self.environment
         if not env.enabled:
             return None
+        if env.kind is ContactKind.FIXED_GROUND:
+            return env.ground
         return SpringDamper(env.stiffness, env.damping, env.unilateral)
 
 
@@ -707,7 +738,7 @@ def _read_task(
 def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
     where = "path.points"
     entry = r.entry(p, where, "points", "length")
-    values, unit = entry["value"], entry["unit"]
+    values = entry["value"]
     if not isinstance(values, list):
         raise r.fail(where, f"value must be a list of [x, y] points, got {values!r}")
     if len(values) < 2:
@@ -717,13 +748,7 @@ def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
             where,
             f'a line has exactly 2 points (start, end), got {len(values)}; use kind = "polyline"',
         )
-    points = np.empty((len(values), 2))
-    for i, point in enumerate(values):
-        if not isinstance(point, list) or len(point) != 2:
-            raise r.fail(where, f"point {i + 1} must be [x, y] (2 numbers), got {point!r}")
-        for j, v in enumerate(point):
-            number = r.number(where, v, what=f"point {i + 1} {'xy'[j]}")
-            points[i, j] = r.convert(where, "length", number, unit)
+    points = _point_list(r, where, values, entry["unit"], "point")
     for i in range(len(points) - 1):
         if np.array_equal(points[i], points[i + 1]):
             raise r.fail(
@@ -731,6 +756,18 @@ def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
                 f"points {i + 1} and {i + 2} coincide at ({points[i, 0]:g}, {points[i, 1]:g}) m; "
                 "a segment needs two different points",
             )
+    return points
+
+
+def _point_list(r: Reader, where: str, values: list, unit: Any, name: str) -> np.ndarray:
+    """(N, 2) [m] from a list of [x, y] pairs in ``unit``; ``name`` words an element."""
+    points = np.empty((len(values), 2))
+    for i, point in enumerate(values):
+        if not isinstance(point, list) or len(point) != 2:
+            raise r.fail(where, f"{name} {i + 1} must be [x, y] (2 numbers), got {point!r}")
+        for j, v in enumerate(point):
+            number = r.number(where, v, what=f"{name} {i + 1} {'xy'[j]}")
+            points[i, j] = r.convert(where, "length", number, unit)
     return points
 
 
@@ -824,14 +861,50 @@ def _read_sinusoid(r: Reader, env: Mapping, key: str, kind: str, name: str) -> S
     return Sinusoid(offset, amplitude, omega)
 
 
+_SPRING_DAMPER_KEYS = (
+    "unilateral",
+    "offset",
+    "stiffness_x",
+    "stiffness_y",
+    "damping_x",
+    "damping_y",
+)
+_GROUND_KEYS = (
+    "profile",
+    "normal_stiffness",
+    "normal_damping",
+    "friction_coefficient",
+    "slip_velocity",
+)
+_GROUND_KIND = '"fixed-ground"'
+
+
 def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSpec:
     env = r.section(data, "environment")
-    keys = {"enabled", "unilateral", "offset", "stiffness_x", "stiffness_y", "damping_x"}
-    r.check_keys(env, "environment", keys | {"damping_y"})
+    kind = ContactKind.SPRING_DAMPER
+    if "kind" in env:
+        kind = _enum(r, env, "environment.kind", "kind", ContactKind)
+    fixed = kind is ContactKind.FIXED_GROUND
+    for key in env:
+        if fixed and key in _SPRING_DAMPER_KEYS:
+            raise r.fail(
+                f"environment.{key}",
+                f"not used with kind = {_GROUND_KIND} (the ground is fixed in the world, not on "
+                "the path, and always unilateral); remove it",
+            )
+        if not fixed and key in _GROUND_KEYS:
+            raise r.fail(f"environment.{key}", f"only used with kind = {_GROUND_KIND}")
+    keys = _GROUND_KEYS if fixed else _SPRING_DAMPER_KEYS
+    r.check_keys(env, "environment", {"enabled", "kind", *keys})
     enabled = _flag(r, env, "environment.enabled", "enabled")
     zero = Sinusoid(0.0, 0.0, 0.0)
-    if not enabled and set(env) == {"enabled"}:
+    if not enabled and set(env) - {"kind"} == {"enabled"}:
         return EnvironmentSpec(False, (zero, zero), (zero, zero), False, np.zeros(2))
+    if fixed:
+        ground = _read_ground(r, env)
+        return EnvironmentSpec(
+            enabled, (zero, zero), (zero, zero), False, np.zeros(2), kind, ground
+        )
     unilateral = _flag(r, env, "environment.unilateral", "unilateral")
     offset = r.vector(env, "environment.offset", "offset", "length", 2, ANY, ("x", "y"))
     stiffness = (
@@ -843,6 +916,37 @@ def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSp
         _read_sinusoid(r, env, "damping_y", "damping", "damping"),
     )
     return EnvironmentSpec(enabled, stiffness, damping, unilateral, offset)
+
+
+def _read_ground(r: Reader, env: Mapping) -> FixedGround:
+    """The fixed ground of ``[environment]`` (kind = "fixed-ground"): its profile and law."""
+    where = "environment.profile"
+    entry = r.entry(env, where, "profile", "length")
+    values = entry["value"]
+    if not isinstance(values, list):
+        raise r.fail(where, f"value must be a list of [x, y] vertices, got {values!r}")
+    if not 2 <= len(values) <= MAX_GROUND_VERTICES:
+        raise r.fail(
+            where, f"a profile needs 2 to {MAX_GROUND_VERTICES} vertices, got {len(values)}"
+        )
+    profile = _point_list(r, where, values, entry["unit"], "vertex")
+    for i in range(len(profile) - 1):
+        if not profile[i + 1, 0] > profile[i, 0]:
+            raise r.fail(
+                where,
+                f"the vertices' x must increase (the ground lies below the line): vertex {i + 2} "
+                f"at x = {profile[i + 1, 0]:g} m follows vertex {i + 1} at x = {profile[i, 0]:g} m",
+            )
+    e = "environment."
+    return FixedGround(
+        profile,
+        r.quantity(env, e + "normal_stiffness", "normal_stiffness", "stiffness", POSITIVE),
+        r.quantity(env, e + "normal_damping", "normal_damping", "damping", NON_NEGATIVE),
+        r.quantity(
+            env, e + "friction_coefficient", "friction_coefficient", "dimensionless", NON_NEGATIVE
+        ),
+        r.quantity(env, e + "slip_velocity", "slip_velocity", "velocity", POSITIVE),
+    )
 
 
 # ----------------------------------------------------------------- controller
@@ -950,11 +1054,30 @@ def _check_reach(
     r: Reader, machine: Machine, path: PathSpec, env: EnvironmentSpec, desired: np.ndarray
 ) -> None:
     """Every sample of the path (and of the path shifted as the run will shift it) must have an
-    inverse kinematics solution within the declared joint ranges and strokes."""
-    shifts = [(np.zeros(2), "reference path")]
-    if env.enabled and np.any(env.offset != 0.0):
+    inverse kinematics solution within the declared joint ranges and strokes.
+
+    A shift is (2,) for the whole path or (N, 2) per sample of :func:`_samples`. The spring-damper
+    moves with the path: its surface (path + offset) and the force loop's rest position (+ F_d/K_e)
+    are checked. A fixed ground does not: where the force loop presses (F_d != 0) or the path runs
+    below the ground, the tip ends on the ground, so the profile's height under every sample plus
+    the rest penetration F_d/k_n is checked instead.
+    """
+    shifts: list[tuple[np.ndarray, str]] = [(np.zeros(2), "reference path")]
+    if env.enabled and env.ground is not None:
+        samples = _samples(path.points)
+        below = env.ground.height(samples[:, 0]) - samples[:, 1]
+        if np.any(desired != 0.0) or np.any(below > 0.0):
+            on_ground = np.column_stack([np.zeros(len(samples)), below])
+            shifts.append(
+                (
+                    on_ground + desired / env.ground.normal_stiffness,
+                    "force loop's rest position on the fixed ground (the profile under the path "
+                    "+ F_d/k_n)",
+                )
+            )
+    elif env.enabled and np.any(env.offset != 0.0):
         shifts.append((env.offset.copy(), "environment surface (path + environment.offset)"))
-    if env.enabled and np.any(desired != 0.0):
+    if env.enabled and env.ground is None and np.any(desired != 0.0):
         k_mean = np.array([s.offset for s in env.stiffness])  # > 0, checked when read
         shifts.append(
             (
@@ -981,8 +1104,8 @@ def _check_reach(
         _REACHABLE.add(key)
         return  # the vectorised check passed; the loop below only words the first failure
     for shift, what in shifts:
-        for point, label in zip(points, _sample_labels(path.points), strict=True):
-            x, y = point + shift
+        for i, (point, label) in enumerate(zip(points, _sample_labels(path.points), strict=True)):
+            x, y = point + (shift[i] if shift.ndim == 2 else shift)
             problem = _reach_problem(machine, float(x), float(y), gamma)
             if problem:
                 raise r.fail(
@@ -1064,7 +1187,7 @@ def _replace_tree(obj: Any, tree: Mapping[str, Any], where: str, prefix: str) ->
         updates["machine"] = obj.machine  # the name is written into the file below
     try:
         return dataclasses.replace(obj, **updates)
-    except ScenarioError as exc:
+    except ValueError as exc:  # ScenarioError, or a model class's own check (FixedGround)
         raise ScenarioError(f"{where}: {exc}") from None
 
 
@@ -1105,6 +1228,18 @@ _FIELD_TOML: dict[tuple[str, ...], tuple[tuple[str, ...], str]] = {
     ("environment", "offset"): (("environment", "offset"), "length"),
     ("environment", "stiffness"): (("environment", "stiffness"), "sinusoids:stiffness"),
     ("environment", "damping"): (("environment", "damping"), "sinusoids:damping"),
+    ("environment", "kind"): (("environment", "kind"), "enum"),
+    ("environment", "ground", "profile"): (("environment", "profile"), "length"),
+    ("environment", "ground", "normal_stiffness"): (
+        ("environment", "normal_stiffness"),
+        "stiffness",
+    ),
+    ("environment", "ground", "normal_damping"): (("environment", "normal_damping"), "damping"),
+    ("environment", "ground", "friction_coefficient"): (
+        ("environment", "friction_coefficient"),
+        "dimensionless",
+    ),
+    ("environment", "ground", "slip_velocity"): (("environment", "slip_velocity"), "velocity"),
     ("desired_force",): (("force", "desired"), "force"),
     ("controller", "architecture"): (("controller", "architecture"), "enum"),
     ("controller", "impedance", "mass"): (("controller", "impedance", "mass"), "mass"),
@@ -1164,15 +1299,33 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
     """The TOML (key path, value) edits that write the field at ``path`` with ``value`` (SI)."""
     if path == ("stroke_step",) and value is None:
         return [(("stroke_step",), _DELETE)]
-    if path == ("environment",) and not value.enabled and value.stiffness[0].offset == 0.0:
+    free = (
+        path == ("environment",)
+        and value.kind is ContactKind.SPRING_DAMPER
+        and not value.enabled
+        and value.stiffness[0].offset == 0.0
+    )
+    if free:
         # free space as read from a file that gives only ``enabled = false``
-        others = ("unilateral", "offset", "stiffness_x", "stiffness_y", "damping_x", "damping_y")
+        others = ("kind", *_SPRING_DAMPER_KEYS, *_GROUND_KEYS)
         return [(("environment", "enabled"), False)] + [
             (("environment", k), _DELETE) for k in others
         ]
+    if path == ("environment",) and value.kind is ContactKind.FIXED_GROUND:
+        # the spring-damper's fields are unused: only the ground is written
+        return [
+            (("environment", "enabled"), bool(value.enabled)),
+            (("environment", "kind"), value.kind.value),
+            *[(("environment", k), _DELETE) for k in _SPRING_DAMPER_KEYS],
+            *_fragments(("environment", "ground"), value.ground, where),
+        ]
+    if path == ("environment", "ground") and value is None:
+        return [(("environment", k), _DELETE) for k in _GROUND_KEYS]
     if dataclasses.is_dataclass(value) and not isinstance(value, Sinusoid | type):
         out: list[tuple[tuple[str, ...], Any]] = []
         for f in dataclasses.fields(value):
+            if not f.init:
+                continue  # derived (FixedGround's compiled block)
             sub = getattr(value, f.name)
             stroke_step = getattr(value, "kind", None) is PathKind.STROKE_STEP
             if path == ("path",) and stroke_step and f.name != "kind":
