@@ -46,6 +46,12 @@ CASES = {
             "machine__boom__meter_out_ratio": 0.6,
         },
     ),
+    "fixed-ground": ("fixed-ground-levelling", {}),
+    "fixed-ground-friction": ("fixed-ground-levelling", {"environment__friction_coefficient": 0.4}),
+    "fixed-ground-hydraulic": (
+        "fixed-ground-levelling",
+        {"controller__architecture": "hydraulic", "environment__friction_coefficient": 0.4},
+    ),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
 }

@@ -302,7 +302,8 @@ def ground_force(E, px, py, vx, vy):
     infinity; the ground lies below it. A tip above the profile (``py`` at or above its height at
     ``px``) feels nothing. Below it, with c the nearest point of the profile:
 
-    * penetration d = |c - p| and the outward normal n = (c - p) / d; d_dot = -n . v;
+    * penetration d = |c - p| and the outward normal n = (c - p) / d (the segment's own unit
+      normal when c lies inside a segment, so that n stays exact at small d); d_dot = -n . v;
     * normal force F_n = max(0, k_n d + b_n d_dot): the ground pushes, never pulls;
     * tangent t = (n_y, -n_x) (forward along the surface), slip v_t = t . v, friction on the tip
       -mu F_n tanh(v_t / v_s) t (Coulomb, regularised below the slip velocity v_s);
@@ -323,6 +324,8 @@ def ground_force(E, px, py, vx, vy):
         return 0.0, 0.0
     # the nearest point of the profile (first and last segments unbounded outwards)
     best = math.inf
+    nearest = 0  # the segment holding it
+    vertex = False  # True when it is an end of that segment (clamped)
     cx = px
     cy = py
     for i in range(n - 1):
@@ -331,22 +334,34 @@ def ground_force(E, px, py, vx, vy):
         tx = E[_TX + i]
         ty = E[_TY + i]
         s = (px - ax) * tx + (py - ay) * ty
+        clamped = False
         if i > 0 and s < 0.0:
             s = 0.0
+            clamped = True
         if i < n - 2 and s > E[_LEN + i]:
             s = E[_LEN + i]
+            clamped = True
         qx = ax + s * tx
         qy = ay + s * ty
         d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
         if d2 < best:
             best = d2
+            nearest = i
+            vertex = clamped
             cx = qx
             cy = qy
-    d = math.sqrt(best)
-    if d == 0.0:
-        return 0.0, 0.0
-    nx = (cx - px) / d
-    ny = (cy - py) / d
+    if vertex:
+        # a concave corner: the normal points from the tip to the vertex
+        d = math.sqrt(best)
+        if d == 0.0:
+            return 0.0, 0.0
+        nx = (cx - px) / d
+        ny = (cy - py) / d
+    else:
+        # inside a segment: its own normal (exact, however small the depth)
+        nx = -E[_TY + nearest]
+        ny = E[_TX + nearest]
+        d = (E[_VX + nearest] - px) * nx + (E[_VY + nearest] - py) * ny
     normal = E[_K_N] * d - E[_B_N] * (nx * vx + ny * vy)
     if not normal > 0.0:
         return 0.0, 0.0
