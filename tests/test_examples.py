@@ -32,3 +32,14 @@ def test_meter_out_study():
     assert throttled["force_x_rms_error_N"] < 0.8 * spec["force_x_rms_error_N"]
     # the contour error is the force loop's penetration, not the valve: it hardly moves
     assert abs(throttled["contour_error_rms_mm"] - spec["contour_error_rms_mm"]) < 0.5
+
+
+def test_fixed_ground():
+    table = _load("fixed_ground").study(frictions=(0.0, 0.3))
+    smooth, rough = table[0.0], table[0.3]
+    # frictionless: the model holds F_d along the normal, the machine follows to ~4 % of 2 kN
+    assert smooth["model_rms_error_N"] < 1.0
+    assert smooth["machine_rms_error_N"] < 100.0 and abs(smooth["machine_mean_error_N"]) < 50.0
+    assert smooth["along_path_error_rms_mm"] < 5.0 and abs(smooth["travel_x_m"] - 2.0) < 0.01
+    # with friction the x force loop stops the slip: the tip does not travel
+    assert abs(rough["travel_x_m"]) < 0.05 and rough["along_path_error_rms_mm"] > 500.0
