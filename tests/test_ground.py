@@ -356,11 +356,12 @@ def test_damping_and_friction_dissipate():
 # ------------------------------------------------------------------------------------ closed loop
 def test_closed_loop_holds_the_normal_force_on_the_fixed_ground():
     """fixed-ground-levelling (Mode B, frictionless slope 1 in 10, F_d = 2.0 kN along the inward
-    normal): on the force window [2, 8] s the reference model's force (the one its loop closes
-    on) is F_d to 1 N RMS, and the machine's, which follows through the stroke servos, to 100 N
-    RMS (measured 73 N: 0.37 mm of normal tracking error of the servos at k_n = 2e5 N/m; the
-    paper's levelling scenarios show the same machine-side offsets) with a mean within 50 N
-    (measured -31 N). The tip tracks the path along it to 5 mm RMS (measured 1.6 mm)."""
+    normal): on the force window [2, 8] s the reference model's normal force (the one its loop
+    closes on) is F_d to 1 N RMS (measured 0.2 N), and the machine's, which follows the model
+    through the stroke servos, to 100 N RMS (measured 74 N, 3.7 %: 0.37 mm of normal servo error
+    at k_n = 2e5 N/m; realistic-levelling, same gains and stiffness, measures 326 N RMS in y) with
+    a mean within 50 N (measured +31 N, pressing harder). The tip tracks the path along it to
+    5 mm RMS (measured 1.6 mm)."""
     s = load_scenario("fixed-ground-levelling")
     r = simulate(s)
     assert r.ok, r.stop
