@@ -248,8 +248,8 @@ MAX_GROUND_VERTICES = 64
 
 #: The flat contact block of the compiled core. The spring-damper's numbers keep the offsets they
 #: had before the block was declared (0-13); the kind and the fixed ground's numbers follow. The
-#: ground's segments are stored with their unit tangents and lengths, so the law divides by nothing
-#: but the penetration depth.
+#: ground's segments are stored with their unit tangents and lengths, so the law takes no square
+#: root per segment.
 CONTACT = Layout(
     "contact parameters",
     (
