@@ -11,6 +11,10 @@ your own controller, ground and stepping: docs/architecture.md.
 """
 
 from excavsim.config.scenario import Scenario, ScenarioError, builtin_scenarios, load_scenario
+from excavsim.files import kernel_cache
+
+kernel_cache.refresh()  # before any kernel runs: numba's cache must not outlive a changed law
+
 from excavsim.control.cascade_controller import CascadeController
 from excavsim.control.protocol import (
     CommandKind,
