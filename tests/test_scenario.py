@@ -21,6 +21,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from excavsim.analysis.scoring import FULL_WINDOWS, Windows, windows_for
 from excavsim.config import scenario as scenario_module
 from excavsim.config.scenario import (
     Architecture,
@@ -1075,6 +1076,163 @@ def test_machine_override_invalid_value_is_a_machine_error(data):
     )
 
 
+# ---------------------------------------------------------------------------- scoring windows
+def _todays_rule(s: Scenario):
+    """The windows every run was scored on before [scoring] existed (the rule, written out)."""
+    start, end, duration = s.path.start_time, s.path.end_time, s.timing.duration
+    return Windows(
+        tracking=(start + 0.5, min(end, duration)),
+        force=(2.0, min(8.0, duration)),
+        after_motion=(min(end, duration), duration),
+    )
+
+
+@pytest.mark.parametrize("name", BUILTINS)
+def test_default_windows_are_todays_for_every_builtin(name):
+    s = load_scenario(name)
+    assert "scoring" not in _DATA[name]  # the built-ins take the defaults
+    if s.path.kind is PathKind.STROKE_STEP:
+        assert s.scoring is None  # a step is scored on no window
+    else:
+        assert s.scoring == _todays_rule(s)
+    assert windows_for(s) == s.scoring
+
+
+def test_default_windows_of_the_paper_are_the_fixed_windows(paper):
+    assert paper.scoring == Windows((1.0, 8.5), (2.0, 8.0), (8.5, 10.0)) == FULL_WINDOWS
+
+
+def test_default_windows_follow_the_timing(paper):
+    s = paper.replace(timing__duration=6.0, path__end_time=5.0)
+    assert s.scoring == Windows((1.0, 5.0), (2.0, 6.0), (5.0, 6.0))
+
+
+def test_scoring_section_sets_windows_and_leaves_the_rest_by_the_rule(data):
+    data["scoring"] = {"force": q([3000, 7000], "ms"), "tracking": q([1.5, 8], "s", source="x")}
+    s = build(data)
+    assert s.scoring == Windows(tracking=(1.5, 8.0), force=(3.0, 7.0), after_motion=(8.5, 10.0))
+    assert s.sources["scoring.tracking"] == "x"
+    data["scoring"] = {}
+    assert build(data).scoring == FULL_WINDOWS
+
+
+def test_a_window_may_span_the_whole_run(data):
+    data["scoring"] = {"after_motion": q([0, 10], "s")}
+    assert build(data).scoring.after_motion == (0.0, 10.0)
+
+
+@pytest.mark.parametrize(
+    ("scoring", "expected"),
+    [
+        ({"force": q([7, 3], "s")}, "scoring.force: start must be before end, got [7, 3] s"),
+        ({"force": q([3, 3], "s")}, "scoring.force: start must be before end, got [3, 3] s"),
+        (
+            {"tracking": q([1, 12000], "ms")},
+            "scoring.tracking: must lie within the run, [0, timing.duration] = [0, 10] s, got "
+            "[1, 12000] ms",
+        ),
+        (
+            {"after_motion": q([-1, 10], "s")},
+            "scoring.after_motion: must not be negative (>= 0), got [-1, 10] s (start)",
+        ),
+        ({"force": q([2, math.inf], "s")}, "scoring.force: value (end) must be finite, got inf"),
+        ({"force": q([math.nan, 8], "s")}, "scoring.force: value (start) must be finite, got nan"),
+        (
+            {"force": q([2, 5, 8], "s")},
+            "scoring.force: value must be a list of 2 numbers (start, end), got 3: [2, 5, 8]",
+        ),
+        (
+            {"force": q(2, "s")},
+            "scoring.force: value must be a list of 2 numbers (start, end), got 2",
+        ),
+        ({"force": [2, 8]}, 'scoring.force: must be a table { value = ..., unit = "..." }'),
+        ({"force": q([2, 8], "min")}, "scoring.force: unit 'min' is not a time unit"),
+        (
+            {"contour": q([1, 8], "s")},
+            "scoring.contour: unknown key; allowed: after_motion, force, tracking",
+        ),
+    ],
+    ids=[
+        "reversed",
+        "empty",
+        "after-the-run",
+        "negative",
+        "infinite",
+        "nan",
+        "three-numbers",
+        "a-number",
+        "not-a-quantity",
+        "unit",
+        "unknown-window",
+    ],
+)
+def test_bad_scoring_window(data, scoring, expected):
+    data["scoring"] = scoring
+    assert expected in error_of(data)
+
+
+def test_scoring_must_be_a_table(data):
+    data["scoring"] = 3
+    assert error_of(data).endswith("scoring: must be a table [scoring], got 3")
+
+
+def test_scoring_is_refused_with_a_stroke_step(step):
+    step["scoring"] = {"force": q([1, 2], "s")}
+    assert error_of(step).endswith(
+        'scoring: not used with path.kind = "stroke-step" (a step is scored by its settling '
+        "times and overshoot, on no window); remove the [scoring] table"
+    )
+    step["scoring"] = {}
+    assert "scoring: not used with" in error_of(step)
+
+
+def test_a_shorter_run_must_still_hold_the_given_windows(paper):
+    s = paper.with_value("scoring.force", [2, 8])
+    with pytest.raises(ScenarioError) as info:
+        s.replace(timing__duration=6.0, path__end_time=5.0)
+    assert "scoring.force: must lie within the run, [0, timing.duration] = [0, 6] s" in (
+        _one_line(str(info.value), None)
+    )
+
+
+def test_with_value_adds_a_scoring_window_in_seconds(paper):
+    s = paper.with_value("scoring.force", [3, 7])
+    assert s.scoring == Windows(tracking=(1.0, 8.5), force=(3.0, 7.0), after_motion=(8.5, 10.0))
+    assert s.sources["scoring.force"] == "set by Scenario.with_value (was the default [2, 8] s)"
+    assert paper.scoring == FULL_WINDOWS  # unchanged
+    again = Scenario.from_dict(tomllib.loads(s.source), folder=FOLDER)
+    assert again.scoring == s.scoring
+    # once in the file, the window is a quantity like any other: its unit can change
+    t = s.with_value("scoring.force", (2.5, 7.5)).with_value("scoring.tracking", np.array([1, 8]))
+    assert t.scoring == Windows(tracking=(1.0, 8.0), force=(2.5, 7.5), after_motion=(8.5, 10.0))
+    assert t.with_value("scoring.force.unit", "ms").scoring.force == (0.0025, 0.0075)
+
+
+def test_with_value_of_a_scoring_window_is_validated(paper):
+    with pytest.raises(ScenarioError) as info:
+        paper.with_value("scoring.tracking", [9, 12])
+    assert _one_line(str(info.value), None) == (
+        "scenario 'paper-levelling' (with scoring.tracking = [9, 12]): scoring.tracking: must lie "
+        "within the run, [0, timing.duration] = [0, 10] s, got [9, 12] s"
+    )
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("step-arm").with_value("scoring.force", [1, 2])
+    assert "scoring: not used with path.kind" in _one_line(str(info.value), None)
+    with pytest.raises(ScenarioError) as info:
+        paper.with_value("scoring.contour", [1, 2])
+    assert "scoring.contour: unknown key; keys of the file: name," in str(info.value)
+
+
+def test_replace_scoring_in_si_and_back_to_the_defaults(paper):
+    s = paper.replace(scoring__force=(3.0, 7.0))
+    assert s.scoring.force == (3.0, 7.0) and s.scoring.tracking == (1.0, 8.5)
+    assert tomllib.loads(s.source)["scoring"]["force"]["value"] == [3.0, 7.0]
+    s = paper.replace(scoring=Windows((1.5, 8.0), (2.5, 7.5), (8.0, 9.5)))
+    assert s.scoring == Windows((1.5, 8.0), (2.5, 7.5), (8.0, 9.5))
+    back = s.replace(scoring=None)
+    assert back.scoring == FULL_WINDOWS and "scoring" not in tomllib.loads(back.source)
+
+
 # ---------------------------------------------------------------------------------- with_value
 def test_with_value_sets_a_quantity_in_the_files_unit(paper):
     s = paper.with_value("controller.contour.weights", [0.4, 0.6])
@@ -1226,13 +1384,15 @@ def test_replace_is_validated_like_a_file(paper):
 
 @pytest.mark.parametrize("name", BUILTINS)
 @pytest.mark.parametrize(
-    "field", ["timing", "path", "stroke_step", "environment", "desired_force", "controller"]
+    "field",
+    ["timing", "path", "stroke_step", "environment", "desired_force", "controller", "scoring"],
 )
 def test_replace_with_the_same_value_gives_the_same_scenario(name, field):
     """Every field can be written back to the file: replacing it by itself changes nothing."""
     s = load_scenario(name)
     again = s.replace(**{field: getattr(s, field)})
-    for f in ("timing", "path", "stroke_step", "environment", "desired_force", "controller"):
+    fields = ("timing", "path", "stroke_step", "environment", "desired_force", "controller")
+    for f in (*fields, "scoring"):
         _assert_same(getattr(again, f), getattr(s, f), f)
 
 

@@ -1,7 +1,8 @@
 """Scoring a run: its figures of merit on scoring windows (lengths in mm, forces in N).
 
 ``run_metrics(result, windows)`` is what ``Result.metrics()``, ``excavsim run``, sweeps and the
-paper reproduction report: for a Cartesian (levelling) run the RMS contour, tracking and stroke
+paper reproduction report (the first three on the scenario's own windows, :func:`windows_for`; the
+reproduction on its fixed ones): for a Cartesian (levelling) run the RMS contour, tracking and stroke
 errors on the tracking window and the force error's mean and RMS on the force window and after
 the motion; for a stroke step the settling times, overshoot and rise time. A force has converged on
 an axis when its mean error is below 10 % and its RMS error below 20 % of |F_d| (the paper's
@@ -39,25 +40,38 @@ class Windows:
 FULL_WINDOWS = Windows(tracking=(1.0, 8.5), force=(2.0, 8.0), after_motion=(8.5, 10.0))
 
 
-# How the windows follow from a scenario (``windows_for``): the spec's W = [1, 8.5] s starts half
-# a second after the motion starts and ends with it; the force is scored from 2 s to 8 s (or the
-# run's end); "after the motion" runs from the path's end to the run's end.
+# The default rule (``default_windows``), for a scenario whose file gives no [scoring] window: the
+# spec's W = [1, 8.5] s starts half a second after the motion starts and ends with it; the force is
+# scored from 2 s to 8 s (or the run's end); "after the motion" runs from the path's end to the
+# run's end.
 _TRACKING_DELAY = 0.5  # [s] after the path's start time
 _FORCE_START = 2.0  # [s]
 _FORCE_END = 8.0  # [s]
 
 
-def windows_for(scenario) -> Windows:
-    """Scoring windows of any scenario by the spec's rule; equal to FULL_WINDOWS for the paper's
-    levelling task (tests hold them equal)."""
-    duration = float(scenario.timing.duration)
-    path = scenario.path
-    start, end = float(path.start_time), float(path.end_time)
+def default_windows(path_start: float, path_end: float, duration: float) -> Windows:
+    """The windows of a tip path over [path_start, path_end] in a run of ``duration`` [s] by the
+    spec's rule; FULL_WINDOWS for the paper's levelling task (tests hold them equal)."""
+    start, end, duration = float(path_start), float(path_end), float(duration)
     return Windows(
         tracking=(start + _TRACKING_DELAY, min(end, duration)),
         force=(_FORCE_START, min(_FORCE_END, duration)),
         after_motion=(min(end, duration), duration),
     )
+
+
+def windows_for(scenario) -> Windows | None:
+    """The scoring windows of a scenario: its ``[scoring]`` section, each window it leaves out by
+    :func:`default_windows` (``scenario.scoring``); None for a stroke step, which is scored by
+    its settling times and overshoot, not on windows."""
+    return scenario.scoring
+
+
+def windows_of(result: Result) -> Windows:
+    """The windows a run is scored and drawn on: its scenario's (``meta["windows"]``, set by the
+    closed loop), else the paper's FULL_WINDOWS (a Result built by hand, an open-loop run)."""
+    windows = result.meta.get("windows")
+    return Windows(**windows) if windows else FULL_WINDOWS
 
 
 class StrokeStep(NamedTuple):
@@ -115,13 +129,16 @@ def _force_block(t, force, desired, window) -> dict | None:
     }
 
 
-def levelling_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
+def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
     """Figures of merit of a Cartesian run (JSON-ready; lengths in mm, forces in N).
 
     Contour, tracking and stroke errors on ``windows.tracking``; force errors on ``windows.force``
     and on ``windows.after_motion``, for the machine's force and, in the paper architecture, for the
-    reference model's force (the one its force loop closes on).
+    reference model's force (the one its force loop closes on). ``windows`` None: the run's own
+    (:func:`windows_of`).
     """
+    if windows is None:
+        windows = windows_of(result)
     t = result.t
     arch = str(result.meta.get("architecture", "hydraulic"))
     out: dict = {
@@ -231,8 +248,9 @@ def step_metrics(result: Result, joint: str | None = None) -> dict:
     }
 
 
-def run_metrics(result: Result, windows: Windows = FULL_WINDOWS) -> dict:
-    """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step."""
+def run_metrics(result: Result, windows: Windows | None = None) -> dict:
+    """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step (which
+    has no windows); ``windows`` None: the run's own (:func:`windows_of`)."""
     if "contour_error" in result.signals:
         return levelling_metrics(result, windows)
     return step_metrics(result)

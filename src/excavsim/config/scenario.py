@@ -1,8 +1,9 @@
 """Scenarios: everything one closed-loop run needs, read from a TOML file and validated before it runs.
 
 A scenario file (see ``data/scenarios/*.toml`` and ``docs/parts/scenarios.md``) names a machine,
-the timing, the task (a tip path or a stroke step), the environment, the desired force and the
-controller. Every quantity is written ``{ value = ..., unit = "..." }`` (``source = "..."`` is
+the timing, the task (a tip path or a stroke step), the environment, the desired force, the
+controller and, optionally, the scoring windows of a tip path (``[scoring]``; each window it leaves
+out follows :func:`excavsim.analysis.scoring.default_windows`). Every quantity is written ``{ value = ..., unit = "..." }`` (``source = "..."`` is
 optional in user files; the built-ins give one for every non-obvious value) and converted to SI
 once, by the same reader as the machine files (:mod:`excavsim.files.toml_reader`). Switches are enums.
 
@@ -35,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from excavsim.analysis.scoring import Windows, default_windows
 from excavsim.control.cascade import Architecture
 from excavsim.control.trajectory import LinePath, PolylinePath
 from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
@@ -47,6 +49,8 @@ from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machin
 _SAMPLE_SPACING = 0.01
 # Relative tolerance of "control_period is a whole multiple of plant_step".
 _MULTIPLE_TOLERANCE = 1e-9
+#: The windows a ``[scoring]`` section may give, each ``{ value = [start, end], unit = "s" }``.
+SCORING_WINDOWS = ("tracking", "force", "after_motion")
 
 
 class ScenarioError(ValueError):
@@ -277,6 +281,9 @@ class Scenario:
     """One closed-loop run, in SI; build it with :func:`load_scenario` or :meth:`from_dict`.
 
     ``desired_force`` (2,) F_d [N]: the force the tip should exert on the environment (x, y).
+    ``scoring``: the windows a tip path's run is scored on (:class:`Windows`, [s]): the file's
+    ``[scoring]`` windows, the default rule (:func:`default_windows`) for each one it leaves out;
+    None for a stroke step, which is scored on no window.
     ``source`` is the TOML text that gives this scenario; ``sources`` maps dotted keys to the
     ``source`` texts of the file.
     """
@@ -290,6 +297,7 @@ class Scenario:
     environment: EnvironmentSpec
     desired_force: np.ndarray
     controller: ControllerSpec
+    scoring: Windows | None
     sources: Mapping[str, str] = field(default_factory=dict, repr=False)
     _file: _File | None = field(default=None, repr=False)
     _source_text: str | None = field(default=None, repr=False)  # None: render on first use
@@ -384,6 +392,8 @@ class Scenario:
         its new ``value`` in the unit the file gives it (``"<key>.unit"`` changes the unit).
         ``"machine.<section>.<key>"`` (e.g. ``"machine.boom.mass"``, ``"machine.arm.linkage.pin_a"``)
         changes a value of the machine file, recorded in the scenario's ``[machine_overrides]``.
+        ``"scoring.<window>"`` (``tracking``, ``force``, ``after_motion``) sets a scoring window
+        ``[start, end]``, in s when the file does not give that window.
         Unknown keys and invalid values raise :class:`ScenarioError`.
         """
         where = f"scenario {self.name!r} (with_value)"
@@ -394,6 +404,8 @@ class Scenario:
         parts = dotted_key.split(".")
         if parts[0] == "machine" and len(parts) > 1:
             _override_machine(data, parts[1:], value, dotted_key, where, self._file)
+        elif _absent_window(data, parts):
+            _add_window(data, parts[1], value, self.scoring)
         else:
             _set_existing(data, parts, value, dotted_key, where)
         return self._reread(data, f"with {dotted_key} = {value!r}")
@@ -505,6 +517,7 @@ _TOP_KEYS = {
     "environment",
     "force",
     "controller",
+    "scoring",
 }
 _STEP_KIND = '"stroke-step"'
 
@@ -529,6 +542,7 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
     else:
         desired = np.zeros(2)
     controller = _read_controller(r, data)
+    scoring = _read_scoring(r, data, path, timing)
     if path.kind is not PathKind.STROKE_STEP:
         _check_reach(r, machine, path, environment, desired)
     return Scenario(
@@ -541,6 +555,7 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
         environment=environment,
         desired_force=desired,
         controller=controller,
+        scoring=scoring,
         sources=r.sources,
     )
 
@@ -922,6 +937,64 @@ def _read_controller(r: Reader, data: Mapping) -> ControllerSpec:
     return ControllerSpec(architecture, impedance, reference_model, servo, contour, tde_feedforward)
 
 
+# ----------------------------------------------------------------- scoring windows
+def _read_scoring(r: Reader, data: Mapping, path: PathSpec, timing: Timing) -> Windows | None:
+    """The ``[scoring]`` windows of a tip path, each one left out by the default rule; None for
+    a stroke step, which takes no ``[scoring]``."""
+    if path.kind is PathKind.STROKE_STEP:
+        if "scoring" in data:
+            raise r.fail(
+                "scoring",
+                f"not used with path.kind = {_STEP_KIND} (a step is scored by its settling times "
+                "and overshoot, on no window); remove the [scoring] table",
+            )
+        return None
+    rule = default_windows(path.start_time, path.end_time, timing.duration)
+    if "scoring" not in data:
+        return rule
+    table = r.section(data, "scoring")
+    r.check_keys(table, "scoring", set(SCORING_WINDOWS))
+    windows = {}
+    for key in SCORING_WINDOWS:
+        if key not in table:
+            windows[key] = getattr(rule, key)
+            continue
+        where = f"scoring.{key}"
+        start, end = r.vector(table, where, key, "time", 2, NON_NEGATIVE, ("start", "end"))
+        shown = f"{table[key]['value']!r} {table[key]['unit']}"
+        if not start < end:
+            raise r.fail(where, f"start must be before end, got {shown}")
+        if end > timing.duration:
+            raise r.fail(
+                where,
+                f"must lie within the run, [0, timing.duration] = [0, {timing.duration:g}] s, got "
+                f"{shown}",
+            )
+        windows[key] = (float(start), float(end))
+    return Windows(**windows)
+
+
+def _absent_window(data: Mapping, parts: list[str]) -> bool:
+    """True for ``scoring.<window>`` when the file gives no such window (with_value adds it)."""
+    if len(parts) != 2 or parts[0] != "scoring" or parts[1] not in SCORING_WINDOWS:
+        return False
+    table = data.get("scoring", {})
+    return isinstance(table, Mapping) and parts[1] not in table
+
+
+def _add_window(data: dict, name: str, value: Any, current: Windows | None) -> None:
+    """Write the scoring window ``name`` = ``value`` [s] into ``[scoring]`` (made if missing)."""
+    was = "no window"
+    if current is not None:
+        start, end = getattr(current, name)
+        was = f"the default [{start:g}, {end:g}] s"
+    data.setdefault("scoring", {})[name] = {
+        "value": value,
+        "unit": "s",
+        "source": f"set by Scenario.with_value (was {was})",
+    }
+
+
 # ----------------------------------------------------------------- reach of the task
 def _samples(points: np.ndarray) -> np.ndarray:
     """(N, 2): the vertices first, then points along each segment at _SAMPLE_SPACING or finer."""
@@ -1152,6 +1225,9 @@ _FIELD_TOML: dict[tuple[str, ...], tuple[tuple[str, ...], str]] = {
         ("controller", "tde_feedforward", "inertia_estimate_scale"),
         "dimensionless",
     ),
+    ("scoring", "tracking"): (("scoring", "tracking"), "time"),
+    ("scoring", "force"): (("scoring", "force"), "time"),
+    ("scoring", "after_motion"): (("scoring", "after_motion"), "time"),
 }
 _DELETE = object()
 
@@ -1164,6 +1240,8 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
     """The TOML (key path, value) edits that write the field at ``path`` with ``value`` (SI)."""
     if path == ("stroke_step",) and value is None:
         return [(("stroke_step",), _DELETE)]
+    if path == ("scoring",) and value is None:
+        return [(("scoring",), _DELETE)]  # no [scoring]: the default windows (none for a step)
     if path == ("environment",) and not value.enabled and value.stiffness[0].offset == 0.0:
         # free space as read from a file that gives only ``enabled = false``
         others = ("unilateral", "offset", "stiffness_x", "stiffness_y", "damping_x", "damping_y")

@@ -184,7 +184,9 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
 
         from excavsim.analysis.scoring import windows_for
 
-        meta_windows = asdict(windows_for(setup.scenario))
+        windows = windows_for(setup.scenario)  # the scenario's [scoring], else the default rule
+        assert windows is not None  # only a stroke step has none
+        meta_windows = asdict(windows)
     return Result(
         t=t,
         signals=signals,

@@ -71,12 +71,13 @@ class Result:
 
         Levelling runs: RMS contour error, RMS tracking error per axis and norm, force error mean
         and RMS, stroke RMS errors; stroke-step runs: settling times (2 %, 5 %) and overshoot.
-        Units are in the keys (``*_mm``, ``*_N``, ``*_s``, ``*_pct``).
+        Units are in the keys (``*_mm``, ``*_N``, ``*_s``, ``*_pct``). The windows are
+        ``meta["windows"]`` (the scenario's, :func:`excavsim.analysis.scoring.windows_of`), the
+        paper's when the record has none.
         """
-        from excavsim.analysis.scoring import FULL_WINDOWS, Windows, run_metrics
+        from excavsim.analysis.scoring import run_metrics, windows_of
 
-        windows = self.meta.get("windows")
-        return run_metrics(self, Windows(**windows) if windows else FULL_WINDOWS)
+        return run_metrics(self, windows_of(self))
 
     def _columns(self) -> tuple[list[str], list[np.ndarray]]:
         names = ["t"] + list(self.signals)
