@@ -257,6 +257,8 @@ def run(
     ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
+    from dataclasses import asdict
+
     from excavsim.analysis.scoring import run_metrics, windows_for
     from excavsim.config.scenario import load_scenario
     from excavsim.config.user_code import load_controller
@@ -282,17 +284,14 @@ def run(
     warned = warning_text(caught)
     if warned:
         sys.stderr.write(f"excavsim: warning: {_one_line(warned)}\n")
-    windows = windows_for(sc)
+    windows = windows_for(sc)  # the scenario's [scoring], else the default rule; None for a step
     m = run_metrics(result, windows)
     m["backend"] = backend.value
     m["controller"] = result.meta.get("controller", "built-in")
     m["settings"] = list(settings or [])
     m["warnings"] = warned
-    m["windows_s"] = {
-        "tracking": list(windows.tracking),
-        "force": list(windows.force),
-        "after_motion": list(windows.after_motion),
-    }
+    # the windows the metrics were scored on (the overview shades the same); none for a stroke step
+    m["windows_s"] = None if windows is None else {k: list(v) for k, v in asdict(windows).items()}
     suffix = "" if result.ok else ".stopped"
     out_dir.mkdir(parents=True, exist_ok=True)
     signals = out_dir / f"signals{suffix}.{fmt.value}"

@@ -8,7 +8,9 @@ Every function takes :class:`~excavsim.sim.result.Result` objects and returns a 
 
 Conventions at a glance: time in s; positions in m; errors in mm (they are millimetres on a metres
 scale); forces in N, or kN when they reach a kilonewton (the realistic variant); strokes as the
-change from the initial stroke, in mm. Scoring windows are shaded grey.
+change from the initial stroke, in mm. Scoring windows are shaded grey: the paper's figures take
+theirs as arguments (the paper's by default), :func:`overview` shades the run's own
+(``result.meta["windows"]``, what its metrics are scored on).
 
 Force figures and the two architectures: in the ``paper`` architecture (spec Mode B) the force loop
 closes on a rigid-body reference model, and the force the claim is judged on is the *model's*
@@ -31,13 +33,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from excavsim.analysis import metrics
-from excavsim.analysis.scoring import stroke_step_of
+from excavsim.analysis.scoring import FULL_WINDOWS, stroke_step_of, windows_of
 from excavsim.sim.result import Result
 
-#: Contour and tracking errors are scored on this window [s] (spec section 8).
-TRACKING_WINDOW = (1.0, 8.5)
-#: Force errors are scored on this window [s] (spec sections 6 and 8).
-FORCE_WINDOW = (2.0, 8.0)
+#: The paper's window of the contour and tracking errors [s] (spec section 8), (1.0, 8.5).
+TRACKING_WINDOW = FULL_WINDOWS.tracking
+#: The paper's window of the force errors [s] (spec sections 6 and 8), (2.0, 8.0).
+FORCE_WINDOW = FULL_WINDOWS.force
 #: Band of the settling time drawn on the stroke-step figures [-] (spec section 8: 2 %).
 SETTLING_BAND = 0.02
 
@@ -440,18 +442,23 @@ def overview(result: Result) -> Figure:
     architecture also the reference model's, the judged one), and every stroke as the change from
     its initial value [mm] against its reference. Bottom: the chamber pressures [MPa] and the valve
     commands [V]. A panel whose signals the record lacks says so. A stopped run is marked.
+
+    The contour error and the forces of a levelling run are shaded on the run's own tracking and
+    force windows (``result.meta["windows"]``, the ones its metrics are scored on), or the
+    paper's when the record has none.
     """
     fig = Figure(figsize=(11.0, 9.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 2, squeeze=False)
     t = result.t
     has = result.signals.__contains__
+    windows = windows_of(result)
     if has("contour_error"):
         _path_panel(axes[0, 0], result)
         ax = axes[0, 1]
         ax.plot(t, result["contour_error"] * _MM, color=_WITH_COLOR, label="contour error")
         ax.set_ylabel("contour error [mm]")
-        window = _window_or_none(result, TRACKING_WINDOW)
+        window = _window_or_none(result, windows.tracking)
         if window is not None:
             _shade(ax, window)
             rms = metrics.rms(t, result["contour_error"], window) * _MM
@@ -461,7 +468,7 @@ def overview(result: Result) -> Figure:
             _fit_to_window(ax, [(t, result["contour_error"] * _MM)], window)
     else:
         _step_panels(axes[0, 0], axes[0, 1], result)
-    _force_panel(axes[1, 0], result)
+    _force_panel(axes[1, 0], result, windows.force)
     _strokes_panel(axes[1, 1], result)
     _pressure_panel(axes[2, 0], result)
     _command_panel(axes[2, 1], result)
@@ -519,7 +526,7 @@ def _step_panels(ax_stroke: Axes, ax_error: Axes, result: Result) -> None:
     ax_error.set_ylabel("stroke error [mm]")
 
 
-def _force_panel(ax: Axes, result: Result) -> None:
+def _force_panel(ax: Axes, result: Result, force_window) -> None:
     names = [f"{kind}_{axis}" for kind in ("force", "desired_force") for axis in "xy"]
     if all(n not in result.signals or not np.any(result[n]) for n in names):
         _missing(ax, "contact force (free space)")
@@ -542,7 +549,8 @@ def _force_panel(ax: Axes, result: Result) -> None:
         return
     ax.set_ylabel("force [N]")
     ax.set_title("contact force", fontsize="small")
-    window = _window_or_none(result, FORCE_WINDOW) if "contour_error" in result.signals else None
+    levelling = "contour_error" in result.signals
+    window = _window_or_none(result, force_window) if levelling else None
     if window is not None:
         _shade(ax, window, label=None)
         _fit_to_window(
