@@ -26,6 +26,10 @@ the seed and the KEY, and the first n of N samples are the samples of a sweep of
 A variant is the scenario's parsed file with every change applied at once, read again by
 :meth:`Scenario.from_dict`: validated exactly like a file, whatever the order of the KEYs
 (``timing.duration`` and ``path.end_time`` may shorten together).
+
+A scoring window (``scoring.tracking``, ``scoring.force``, ``scoring.after_motion``, [start, end]
+in s) is a KEY even where the file leaves it to the default rule: its nominal value is then the
+rule's window, written into the variants' ``[scoring]`` (the windows not varied keep the rule).
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.config.scenario import Scenario
+from excavsim.config.scenario import SCORING_WINDOWS, Scenario
 from excavsim.files.toml_reader import copy_tree, parse_toml
 
 
@@ -262,8 +266,12 @@ def resolve(scenario: Scenario, key: str) -> Target:
         path = ("machine_overrides", *leaf)
     else:
         data = parse_toml(scenario.source)
-        path, unit = _walk(data, parts, key, "")
-        nominal = _get(data, path)
+        default = _default_window(scenario, data, parts, key)
+        if default is not None:  # with_value writes it into [scoring] (make_plan)
+            path, unit, nominal = ("scoring", parts[1], "value"), "s", default
+        else:
+            path, unit = _walk(data, parts, key, "")
+            nominal = _get(data, path)
     value = nominal
     for depth, i in enumerate(index):
         shown = base + "".join(f"[{j}]" for j in index[:depth])
@@ -275,12 +283,28 @@ def resolve(scenario: Scenario, key: str) -> Target:
     return Target(key, base, path, index, copy.deepcopy(value), unit)
 
 
+def _default_window(
+    scenario: Scenario, data: Mapping, parts: Sequence[str], key: str
+) -> list[float] | None:
+    """The value [s] of a scoring window the file leaves to the default rule; None otherwise."""
+    if len(parts) != 2 or parts[0] != "scoring" or parts[1] not in SCORING_WINDOWS:
+        return None
+    if parts[1] in data.get("scoring", {}):
+        return None  # the file gives it: an ordinary quantity
+    if scenario.scoring is None:
+        raise SweepError(f"{key}: a stroke-step scenario has no scoring windows")
+    return list(getattr(scenario.scoring, parts[1]))
+
+
 def _check_axis(axis: Axis, target: Target) -> None:
     spec = axis.spec
     nominal = target.nominal
     numeric = isinstance(axis, RandomAxis) or all(_is_number(v) for v in axis.values)
     if isinstance(nominal, list):
-        if not axis.relative:
+        whole = isinstance(axis, GridAxis) and all(
+            isinstance(v, tuple) and len(v) == len(nominal) for v in axis.values
+        )  # a whole vector per value (``with_settings``: KEY=V1,V2,...)
+        if not axis.relative and not whole:
             raise SweepError(
                 f"{spec}: {target.key} is a vector of {len(nominal)} values; vary one element "
                 f"{target.key}[i] or scale all of them by a relative range, e.g. -20%:+20%"
@@ -308,6 +332,8 @@ def apply(data: dict, target: Target, value: Any, relative: bool) -> None:
         )
     elif isinstance(value, np.generic):
         value = value.item()
+    elif isinstance(value, tuple):  # a whole vector
+        value = list(value)
     node: Any = data
     for part in target.path[:-1]:
         node = node[part]
@@ -430,6 +456,10 @@ def make_plan(
             # with_value writes the override slot (and its unit) the variants then fill in.
             whole = _get(scenario.machine_file_data(), target.path[1:])
             probe = probe.with_value(target.base_key, whole)
+        elif target.path[0] == "scoring" and probe.scoring is not None:
+            # a window left to the default rule: with_value writes it (in s) for the variants
+            if target.path[1] not in parse_toml(probe.source).get("scoring", {}):
+                probe = probe.with_value(target.base_key, getattr(probe.scoring, target.path[1]))
     template = parse_toml(probe.source)
     values: tuple[tuple[Any, ...], ...]
     if random:
@@ -454,11 +484,16 @@ def with_settings(scenario: Scenario, settings: Sequence[str], option: str = "--
 
     KEY is a sweep KEY (dotted, ``[i]`` for an element, ``machine.*`` for the machine file) and
     VALUE one value as a grid lists it: a number in the file's unit, ``+10%`` relative to the
-    file's value, ``true``/``false`` or a text. It is a one-run grid, so the rules and the one-line
-    errors (:class:`SweepError`, :class:`ScenarioError`) are the sweep's.
+    file's value, ``true``/``false`` or a text; for a vector KEY also all its numbers,
+    ``V1,V2,...`` in the file's unit (``scoring.force=3,7``). It is a one-run grid, so the rules
+    and the one-line errors (:class:`SweepError`, :class:`ScenarioError`) are the sweep's.
     """
     axes = []
     for text in settings:
+        key, body = _split(text, option, "KEY=VALUE")
+        if "," in body and ":" not in body:
+            axes.append(_vector_setting(scenario, key, body, text, option))
+            continue
         axis = parse_grid(text, option)
         if ":" in axis.spec.split("=", 1)[1] or len(axis.values) != 1:
             raise SweepError(f"{option} {text}: give one value, KEY=VALUE (a range is for sweeps)")
@@ -468,6 +503,30 @@ def with_settings(scenario: Scenario, settings: Sequence[str], option: str = "--
     plan = make_plan(scenario, vary=axes)
     origin = f"{scenario.name} with {option} {' '.join(a.spec for a in axes)}"
     return plan.variants.build(plan.values[0], 0, origin)
+
+
+def _vector_setting(scenario: Scenario, key: str, body: str, text: str, option: str) -> GridAxis:
+    """``KEY=V1,V2,...`` of ``with_settings``: every number of a vector KEY, in the file's unit."""
+    where = f"{option} {text.strip()}"
+    nominal = resolve(scenario, key).nominal
+    if not isinstance(nominal, list):
+        raise SweepError(
+            f"{where}: give one value, KEY=VALUE (a list V1,V2,... is for a vector KEY; a range "
+            "is for sweeps)"
+        )
+    items = body.split(",")
+    if len(items) != len(nominal):
+        raise SweepError(
+            f"{where}: {key} is a vector of {len(nominal)} values; give {len(nominal)} numbers "
+            f"V1,V2,... or one element {key}[i]=VALUE"
+        )
+    values, relative = _numbers(items, where)
+    if relative:
+        raise SweepError(
+            f"{where}: give a vector's numbers in the file's unit; a % change scales every element, "
+            f"as in {key}=+10%"
+        )
+    return GridAxis(key, (tuple(values),), False, f"{key}={body}")
 
 
 def parse_axes(specs: Sequence[str] | Mapping[str, Any] | None, kind: str) -> tuple[Axis, ...]:
