@@ -109,6 +109,9 @@ def test_run_parquet(capsys, tmp_path):
         ["run", "step-arm", "--set", "timing.duration=1:2:3", "--out", "{out}"],
         ["run", "step-arm", "--set", "stroke_step.size", "--out", "{out}"],
         ["run", "step-arm", "--set", "stroke_step.size=-900", "--out", "{out}"],
+        ["run", "paper-levelling", "--set", "scoring.force=7,3", "--out", "{out}"],
+        ["run", "paper-levelling", "--set", "scoring.force=1,2,3", "--out", "{out}"],
+        ["run", "step-arm", "--set", "scoring.force=1,2", "--out", "{out}"],
         ["reproduce", "--quick", "--out", "{out}", "--no-such-option"],
         ["no-such-command"],
         ["run"],
@@ -146,6 +149,48 @@ def test_invalid_scenario_file_exits_2(capsys, tmp_path):
     assert code == 2
     one_error_line(err)
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("scoring", "message"),
+    [
+        (
+            'tracking = { value = [1, 12], unit = "s" }',
+            "scoring.tracking: must lie within the run, [0, timing.duration] = [0, 10] s, got "
+            "[1, 12] s",
+        ),
+        (
+            'force = { value = [8, 2], unit = "s" }',
+            "scoring.force: start must be before end, got [8, 2] s",
+        ),
+        (
+            'force = { value = [2, nan], unit = "s" }',
+            "scoring.force: value (end) must be finite, got nan",
+        ),
+        (
+            'contour = { value = [1, 8], unit = "s" }',
+            "scoring.contour: unknown key; allowed: after_motion, force, tracking",
+        ),
+    ],
+    ids=["after-the-run", "reversed", "nan", "unknown"],
+)
+def test_bad_scoring_window_in_a_file_exits_2(capsys, tmp_path, scoring, message):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(builtin_source("paper-levelling") + f"\n[scoring]\n{scoring}\n")
+    code, out, err = invoke(capsys, "run", str(bad), "--out", str(tmp_path / "out"))
+    assert code == 2 and out == ""
+    assert one_error_line(err) == f"excavsim: error: {bad}: {message}"
+    assert not (tmp_path / "out").exists()
+
+
+def test_scoring_with_a_stroke_step_exits_2(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        builtin_source("step-arm") + '\n[scoring]\nforce = { value = [1, 2], unit = "s" }\n'
+    )
+    code, _, err = invoke(capsys, "run", str(bad), "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert 'scoring: not used with path.kind = "stroke-step"' in one_error_line(err)
 
 
 def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypatch):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -249,6 +250,39 @@ def test_overview_of_a_levelling_run():
     force = axes[2]
     labels = legend_texts(force)
     assert "F_e,y reference model" in labels and "F_d,x" in labels
+
+
+def _shaded_spans(ax) -> list[tuple[float, float]]:
+    """The x extents [s] of the grey window shadings on ``ax`` (data coordinates)."""
+    from matplotlib.colors import to_rgba
+
+    spans = []
+    for patch in ax.patches:
+        if patch.get_facecolor() == to_rgba("0.88"):
+            xs = patch.get_patch_transform().transform(patch.get_path().vertices)[:, 0]
+            spans.append((float(xs.min()), float(xs.max())))
+    return spans
+
+
+def test_overview_shades_the_runs_own_windows():
+    windows = scoring.Windows(tracking=(1.5, 7.0), force=(3.0, 6.5), after_motion=(7.0, 9.0))
+    r = levelling()
+    r = dataclasses.replace(r, meta={**r.meta, "windows": dataclasses.asdict(windows)})
+    fig = plots.overview(r)
+    contour, force = fig.axes[1], fig.axes[2]
+    assert _shaded_spans(contour) == [windows.tracking]
+    assert contour.get_title().startswith("RMS on [1.5, 7] s:")
+    assert _shaded_spans(force) == [windows.force]
+    # a window beyond the record is shaded where the record reaches
+    late = dataclasses.replace(windows, tracking=(5.0, 12.0))
+    r = dataclasses.replace(r, meta={**r.meta, "windows": dataclasses.asdict(late)})
+    assert _shaded_spans(plots.overview(r).axes[1]) == [(5.0, float(r.t[-1]))]
+
+
+def test_overview_of_a_result_without_windows_shades_the_papers():
+    fig = plots.overview(levelling())  # built by hand: no meta["windows"]
+    assert _shaded_spans(fig.axes[1]) == [plots.TRACKING_WINDOW] == [(1.0, 8.5)]
+    assert _shaded_spans(fig.axes[2]) == [plots.FORCE_WINDOW] == [(2.0, 8.0)]
 
 
 def test_overview_of_a_real_stroke_step_run():

@@ -382,6 +382,47 @@ def test_with_settings_is_a_one_run_grid():
         with_settings(base, ["stroke_step.size=10,20"])
 
 
+def test_with_settings_sets_a_whole_vector():
+    from excavsim.study.variation import with_settings
+
+    base = load_scenario("paper-levelling")
+    changed = with_settings(base, ["controller.servo.proportional_gain=100,100,200"])
+    np.testing.assert_array_equal(changed.controller.servo.proportional_gain, [100, 100, 200])
+    assert with_settings(base, ["scoring.force=3,7"]).scoring.force == (3.0, 7.0)
+    with pytest.raises(SweepError) as info:
+        with_settings(base, ["scoring.force=3,7,9"])
+    assert str(info.value) == (
+        "--set scoring.force=3,7,9: scoring.force is a vector of 2 values; give 2 numbers "
+        "V1,V2,... or one element scoring.force[i]=VALUE"
+    )
+    with pytest.raises(SweepError, match="in the file's unit; a % change scales every element"):
+        with_settings(base, ["scoring.force=+1%,+2%"])
+    with pytest.raises(SweepError, match="give one value, KEY=VALUE"):
+        with_settings(base, ["controller.servo.kind=npi,pi"])
+
+
+def test_a_window_left_to_the_rule_is_a_key():
+    base = load_scenario("paper-levelling")
+    plan = make_plan(base, vary=[parse_grid("scoring.tracking[1]=7:8:3")])
+    (target,) = plan.targets
+    assert (target.path, target.nominal, target.unit) == (
+        ("scoring", "tracking", "value"),
+        8.5,
+        "s",
+    )
+    assert [plan.variant(i).scoring.tracking for i in range(3)] == [
+        (1.0, 7.0),
+        (1.0, 7.5),
+        (1.0, 8.0),
+    ]
+    assert plan.variant(0).scoring.force == (2.0, 8.0)  # not varied: still the rule
+    relative = make_plan(base, vary=[parse_grid("scoring.force=-50%,+25%")])
+    assert [relative.variant(i).scoring.force for i in range(2)] == [(1.0, 4.0), (2.5, 10.0)]
+    with pytest.raises(SweepError) as info:
+        make_plan(load_scenario("step-arm"), vary=[parse_grid("scoring.force[0]=1:2:2")])
+    assert str(info.value) == "scoring.force[0]: a stroke-step scenario has no scoring windows"
+
+
 def test_a_runs_warnings_go_into_its_row_not_onto_the_terminal(levelling, capsys):
     key = "controller.reference_model.inertia_estimate_scale"
     table = sweep(levelling, vary=[f"{key}=0.3,3"], workers=1)
