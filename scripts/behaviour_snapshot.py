@@ -69,11 +69,14 @@ def scenario_records(backends=("compiled", "reference")) -> dict:
 
 def reproduce_records() -> dict:
     out = {}
-    exe = Path(sys.executable).with_name("excavsim")
     for mode, flags in (("full", []), ("quick", ["--quick"])):
         with tempfile.TemporaryDirectory() as tmp:
+            # ``python -m excavsim``: the package this interpreter imports (PYTHONPATH first), not
+            # whichever tree the console script next to it was installed from
             subprocess.run(
-                [str(exe), "reproduce", "--out", tmp, *flags], check=True, stdout=subprocess.DEVNULL
+                [sys.executable, "-m", "excavsim", "reproduce", "--out", tmp, *flags],
+                check=True,
+                stdout=subprocess.DEVNULL,
             )
             report = json.loads((Path(tmp) / "metrics.json").read_text())
         out[mode] = _plain(
