@@ -39,3 +39,19 @@ def test_every_documented_module_exists():
     ):
         assert (ROOT / "src" / "excavsim" / "model" / f"{module}.py").exists()
         assert module in text
+
+
+def test_the_scoring_example_of_the_scenario_doc_reads():
+    """docs/parts/scenarios.md: its [scoring] example is a valid section of paper-levelling."""
+    import tomllib
+
+    from excavsim.analysis.scoring import Windows
+    from excavsim.config.scenario import Scenario, builtin_source
+
+    text = (ROOT / "docs" / "parts" / "scenarios.md").read_text()
+    start = text.index("    [scoring]\n")
+    block = text[start : text.index("\n\n", start)]
+    example = "\n".join(line.removeprefix("    ") for line in block.splitlines())
+    data = tomllib.loads(builtin_source("paper-levelling") + "\n" + example + "\n")
+    scoring = Scenario.from_dict(data, origin="example").scoring
+    assert scoring == Windows(tracking=(1.5, 8.0), force=(3.0, 7.0), after_motion=(8.5, 10.0))

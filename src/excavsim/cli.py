@@ -243,7 +243,8 @@ def run(
         typer.Option(
             "--set",
             help="Change one value of the scenario, KEY=VALUE (KEY as for sweep --vary, VALUE in "
-            "the file's unit or in %); repeat for more.",
+            "the file's unit or in %; a vector's numbers as V1,V2,..., e.g. scoring.force=3,7); "
+            "repeat for more.",
         ),
     ] = None,
     controller: Annotated[
