@@ -20,7 +20,7 @@ from excavsim.analysis.scoring import (
 )
 from excavsim.config.scenario import builtin_source, load_scenario
 from excavsim.sim.backend import Backend
-from excavsim.sim.closed_loop import simulate
+from excavsim.sim.simulate import simulate
 from excavsim.study.batch import sweep
 from excavsim.viz import plots
 

@@ -3,9 +3,10 @@
 A scenario file (see ``data/scenarios/*.toml`` and ``docs/parts/scenarios.md``) names a machine,
 the timing, the task (a tip path or a stroke step), the environment, the desired force, the
 controller and, optionally, the scoring windows of a tip path (``[scoring]``; each window it leaves
-out follows :func:`excavsim.analysis.scoring.default_windows`). Every quantity is written ``{ value = ..., unit = "..." }`` (``source = "..."`` is
-optional in user files; the built-ins give one for every non-obvious value) and converted to SI
-once, by the same reader as the machine files (:mod:`excavsim.files.toml_reader`). Switches are enums.
+out follows :func:`excavsim.analysis.scoring.default_windows`). Every quantity is written
+``{ value = ..., unit = "..." }`` (``source = "..."`` is optional in user files; the built-ins give
+one for every non-obvious value) and converted to SI once, by the same reader as the machine files
+(:mod:`excavsim.files.toml_reader`). Switches are enums.
 
 Everything that can be known before a run is checked when the file is read, with one line naming
 the dotted key: types, units, signs, vector lengths, the timing rules, and that the task fits the
