@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 from hypothesis import given
@@ -17,7 +16,6 @@ from excavsim.model.environment import (
     Sinusoid,
     SpringDamper,
     SpringDamperCoefficients,
-    spring_damper_force,
 )
 
 W_PAPER = math.pi / 6.0  # [rad/s] the paper's y-axis variation, sin(pi t / 6)
@@ -119,9 +117,8 @@ def test_coefficients_layout():
     )
 
 
-def test_numba_compiles_the_same_law():
-    """The compiled core can njit :func:`spring_damper_force` unchanged and gets the same numbers."""
-    kernel = numba.njit(spring_damper_force)
+def test_the_one_law_equals_eq_24_written_out():
+    """spring_damper_force (the compiled core's law) against Eq. (24) written here in numpy."""
     rng = np.random.default_rng(3)
     for unilateral in (False, True):
         model = SpringDamper(PAPER.stiffness, PAPER.damping, unilateral)
@@ -129,5 +126,11 @@ def test_numba_compiles_the_same_law():
         for _ in range(20):
             t = float(rng.uniform(0.0, 12.0))
             x, xdot, x_env, xdot_env = rng.normal(size=(4, 2))
-            compiled = kernel(t, x, xdot, x_env, xdot_env, c.stiffness, c.damping, c.unilateral)
-            np.testing.assert_array_equal(compiled, model.force(t, x, xdot, x_env, xdot_env))
+            k = c.stiffness[0] + c.stiffness[1] * np.sin(c.stiffness[2] * t)
+            b = c.damping[0] + c.damping[1] * np.sin(c.damping[2] * t)
+            expected = k * (x - x_env) + b * (xdot - xdot_env)
+            if unilateral:
+                expected = np.minimum(expected, 0.0)
+            np.testing.assert_allclose(
+                model.force(t, x, xdot, x_env, xdot_env), expected, rtol=1e-14, atol=1e-12
+            )

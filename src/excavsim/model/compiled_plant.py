@@ -27,7 +27,12 @@ import numba as nb
 import numpy as np
 
 from excavsim.model import kinematics
-from excavsim.model.environment import CONTACT, KIND_FIXED_GROUND, KIND_SPRING_DAMPER, ground_force
+from excavsim.model.environment import (
+    CONTACT,
+    contact_coefficients,
+    contact_law,
+    spring_damper_block,
+)
 from excavsim.model.plant_state import PLANT_STATE
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
@@ -193,21 +198,7 @@ def contact_params(
     unilateral: bool,
 ) -> np.ndarray:
     """Pack a spring-damper contact: per axis (offset, amplitude, omega) of stiffness, damping."""
-    k0, k1, kw = stiffness
-    b0, b1, bw = damping
-    return CONTACT.pack(
-        {
-            "active": 1.0,
-            "unilateral": 1.0 if unilateral else 0.0,
-            "stiffness_offset": k0,
-            "stiffness_amplitude": k1,
-            "stiffness_frequency": kw,
-            "damping_offset": b0,
-            "damping_amplitude": b1,
-            "damping_frequency": bw,
-            "kind": KIND_SPRING_DAMPER,
-        }
-    )
+    return spring_damper_block(stiffness, damping, unilateral)
 
 
 def free_space() -> np.ndarray:
@@ -234,65 +225,6 @@ def _tanh(z):
     if z < -20.0:
         return -1.0
     return 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
-
-
-@_jit_kernel
-def contact_coefficients(E, t):
-    """Eq. (24)'s coefficients at time t: (k_x, k_y, b_x, b_y), each a + b sin(w t).
-
-    A damping that varies at its axis's stiffness frequency shares that sine (the paper's case),
-    so an RK4 step evaluates one sine per axis and distinct time. Zeros when no contact and for a
-    contact of another kind (the fixed ground has no time-varying coefficients).
-    """
-    if E[C_ACTIVE] == 0.0 or E[C_KIND] != KIND_SPRING_DAMPER:
-        return 0.0, 0.0, 0.0, 0.0
-    kx, bx = _axis_coefficients(E, 0, t)
-    ky, by = _axis_coefficients(E, 1, t)
-    return kx, ky, bx, by
-
-
-@_jit_inline
-def _axis_coefficients(E, j, t):
-    # (k, b) of axis j at time t; see contact_coefficients
-    k_amplitude = E[C_K1 + j]
-    b_amplitude = E[C_B1 + j]
-    sine = 0.0
-    if k_amplitude == 0.0:
-        k = E[C_K0 + j]
-    else:
-        sine = math.sin(E[C_KW + j] * t)
-        k = E[C_K0 + j] + k_amplitude * sine
-    if b_amplitude == 0.0:
-        b = E[C_B0 + j]
-    elif k_amplitude != 0.0 and E[C_BW + j] == E[C_KW + j]:
-        b = E[C_B0 + j] + b_amplitude * sine
-    else:
-        b = E[C_B0 + j] + b_amplitude * math.sin(E[C_BW + j] * t)
-    return k, b
-
-
-@_jit_inline
-def _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
-    """Eq. (24): force (fx, fy) of the tip at (tip_x, tip_y) moving at (vx, vy) on the environment,
-    with the coefficients (k, b) at this time (:func:`contact_coefficients`)."""
-    fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
-    fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
-    if E[C_UNILATERAL] != 0.0:
-        fx = min(fx, 0.0)
-        fy = min(fy, 0.0)
-    return fx, fy
-
-
-@_jit_inline
-def contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
-    """The contact law of ``E``'s kind: force (fx, fy) [N] of the tip at (tip_x, tip_y) moving at
-    (vx, vy) on the environment. Spring-damper (Eq. 24, :func:`_spring_damper`, coefficients from
-    :func:`contact_coefficients`, environment at ``xe`` moving at ``xed``) or fixed ground
-    (:func:`excavsim.model.environment.ground_force`, which ignores the coefficients and ``xe``).
-    Call only for an active contact."""
-    if E[C_KIND] == KIND_FIXED_GROUND:
-        return ground_force(E, tip_x, tip_y, vx, vy)
-    return _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
 
 
 @_jit_kernel

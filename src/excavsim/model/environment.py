@@ -29,9 +29,9 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
 
-import numba as nb
 import numpy as np
 
+from excavsim.model.kernel import inline_kernel, kernel
 from excavsim.model.layout import Field, Layout
 
 
@@ -113,7 +113,8 @@ class SpringDamperCoefficients(NamedTuple):
 def spring_damper_force(t, x, xdot, x_env, xdot_env, stiffness, damping, unilateral):
     """Paper Eq. (24) per axis, on plain arrays; the law :class:`SpringDamper` evaluates.
 
-    Written as a scalar loop with :mod:`math` so that ``numba.njit`` compiles it as is.
+    It evaluates the compiled core's own law (:func:`contact_coefficients` and
+    :func:`contact_law` on the block of :func:`spring_damper_block`): one implementation.
 
     Parameters
     ----------
@@ -131,15 +132,34 @@ def spring_damper_force(t, x, xdot, x_env, xdot_env, stiffness, damping, unilate
     numpy.ndarray, shape (2,)
         F_e [N], the force the tip exerts on the environment.
     """
+    E = spring_damper_block(stiffness, damping, unilateral)
+    kx, ky, bx, by = contact_coefficients(E, float(t))
     out = np.empty(2)
-    for i in range(2):
-        k = stiffness[0, i] + stiffness[1, i] * math.sin(stiffness[2, i] * t)
-        b = damping[0, i] + damping[1, i] * math.sin(damping[2, i] * t)
-        f = k * (x[i] - x_env[i]) + b * (xdot[i] - xdot_env[i])  # Eq. (24)
-        if unilateral and f > 0.0:
-            f = 0.0
-        out[i] = f
+    out[0], out[1] = contact_law(
+        E, kx, ky, bx, by, float(x[0]), float(x[1]), float(xdot[0]), float(xdot[1]),
+        np.ascontiguousarray(x_env, dtype=float), np.ascontiguousarray(xdot_env, dtype=float),
+    )  # fmt: skip
     return out
+
+
+def spring_damper_block(stiffness, damping, unilateral) -> np.ndarray:
+    """The contact block (:data:`CONTACT`) of a spring-damper: rows (offset, amplitude, omega) of
+    ``stiffness`` and ``damping`` (3, 2), columns x, y."""
+    k0, k1, kw = stiffness
+    b0, b1, bw = damping
+    return CONTACT.pack(
+        {
+            "active": 1.0,
+            "unilateral": 1.0 if unilateral else 0.0,
+            "stiffness_offset": k0,
+            "stiffness_amplitude": k1,
+            "stiffness_frequency": kw,
+            "damping_offset": b0,
+            "damping_amplitude": b1,
+            "damping_frequency": bw,
+            "kind": KIND_SPRING_DAMPER,
+        }
+    )
 
 
 def _plane_vector(value, name: str) -> np.ndarray:
@@ -288,12 +308,78 @@ _TY = CONTACT.offset("tangent_y")
 _LEN = CONTACT.offset("segment_length")
 assert CONTACT.offset("stiffness_offset") == 2 and _KIND == 14  # the spring-damper stays put
 
-# no allocation, so no reference-counting runtime: callable from the compiled core's kernels
-# (numba's type stubs do not list _nrt)
-_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
+
+_ACTIVE = CONTACT.offset("active")
+_UNILATERAL = CONTACT.offset("unilateral")
+_K0 = CONTACT.offset("stiffness_offset")
+_K1 = CONTACT.offset("stiffness_amplitude")
+_KW = CONTACT.offset("stiffness_frequency")
+_B0 = CONTACT.offset("damping_offset")
+_B1 = CONTACT.offset("damping_amplitude")
+_BW = CONTACT.offset("damping_frequency")
 
 
-@_jit_kernel
+@kernel
+def contact_coefficients(E, t):
+    """Eq. (24)'s coefficients at time t: (k_x, k_y, b_x, b_y), each a + b sin(w t).
+
+    A damping that varies at its axis's stiffness frequency shares that sine (the paper's case),
+    so an RK4 step evaluates one sine per axis and distinct time. Zeros when no contact and for a
+    contact of another kind (the fixed ground has no time-varying coefficients).
+    """
+    if E[_ACTIVE] == 0.0 or E[_KIND] != KIND_SPRING_DAMPER:
+        return 0.0, 0.0, 0.0, 0.0
+    kx, bx = _axis_coefficients(E, 0, t)
+    ky, by = _axis_coefficients(E, 1, t)
+    return kx, ky, bx, by
+
+
+@inline_kernel
+def _axis_coefficients(E, j, t):
+    # (k, b) of axis j at time t; see contact_coefficients
+    k_amplitude = E[_K1 + j]
+    b_amplitude = E[_B1 + j]
+    sine = 0.0
+    if k_amplitude == 0.0:
+        k = E[_K0 + j]
+    else:
+        sine = math.sin(E[_KW + j] * t)
+        k = E[_K0 + j] + k_amplitude * sine
+    if b_amplitude == 0.0:
+        b = E[_B0 + j]
+    elif k_amplitude != 0.0 and E[_BW + j] == E[_KW + j]:
+        b = E[_B0 + j] + b_amplitude * sine
+    else:
+        b = E[_B0 + j] + b_amplitude * math.sin(E[_BW + j] * t)
+    return k, b
+
+
+@inline_kernel
+def _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
+    """Eq. (24): force (fx, fy) of the tip at (tip_x, tip_y) moving at (vx, vy) on the environment,
+    with the coefficients (k, b) at this time (:func:`contact_coefficients`)."""
+    fx = kx * (tip_x - xe[0]) + bx * (vx - xed[0])
+    fy = ky * (tip_y - xe[1]) + by * (vy - xed[1])
+    if E[_UNILATERAL] != 0.0:
+        fx = min(fx, 0.0)
+        fy = min(fy, 0.0)
+    return fx, fy
+
+
+@inline_kernel
+def contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
+    """The contact law of ``E``'s kind: force (fx, fy) [N] of the tip at (tip_x, tip_y) moving at
+    (vx, vy) on the environment. Spring-damper (Eq. 24, :func:`_spring_damper`, coefficients from
+    :func:`contact_coefficients`, environment at ``xe`` moving at ``xed``) or fixed ground
+    (:func:`excavsim.model.environment.ground_force`, which ignores the coefficients and ``xe``).
+    Call only for an active contact."""
+    if E[_KIND] == KIND_FIXED_GROUND:
+        return ground_force(E, tip_x, tip_y, vx, vy)
+    return _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
+
+
+
+@kernel
 def ground_force(E, px, py, vx, vy):
     """Fixed-ground contact: force (fx, fy) [N] the tip at (px, py) [m] moving at (vx, vy) [m/s]
     exerts on the ground whose numbers are in the contact block ``E`` (:data:`CONTACT`).

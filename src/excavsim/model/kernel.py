@@ -16,3 +16,7 @@ import numba as nb
 
 # (_nrt is numba's switch for code without its runtime; numba's type stubs do not list it)
 kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
+# inlined into its callers at numba level (a call with many scalar arguments measured slower)
+inline_kernel = nb.njit(  # type: ignore[call-overload]
+    cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False
+)
