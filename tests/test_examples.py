@@ -53,3 +53,11 @@ def test_fixed_ground():
     assert smooth["along_path_error_rms_mm"] < 5.0 and abs(smooth["travel_x_m"] - 2.0) < 0.01
     # with friction the x force loop stops the slip: the tip does not travel
     assert abs(rough["travel_x_m"]) < 0.05 and rough["along_path_error_rms_mm"] > 500.0
+
+
+def test_python_contact_example():
+    out = _load("python_contact").main()
+    assert out["complete"]
+    model_x, model_y = out["model_force_mean_N"]
+    assert model_x < 0.0 and model_y < 0.0  # the tip presses into the soil on both axes
+    assert -30.0 < model_y < -5.0  # within a factor of 3 of F_d_y = -10 N on this short run

@@ -266,3 +266,52 @@ def test_a_record_without_the_whole_state_cannot_be_a_start():
         cut.plant_state()
     with pytest.raises(ValueError, match="cannot be a start"):
         simulate_open_loop(Machine.load("paper"), np.zeros((2, 3)), 0.008, initial_state=cut)
+
+
+# ----------------------------------------------------------------------- contact models in Python
+class _PythonSpringDamper:
+    """Eq. 24 written by a user, in Python: the plant must then integrate it in Python."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def force(self, t, x, xdot, x_env, xdot_env):
+        k, b = self.model.stiffness_at(t), self.model.damping_at(t)
+        return k * (np.asarray(x) - x_env) + b * (np.asarray(xdot) - xdot_env)
+
+
+@pytest.mark.parametrize("name", ["paper-levelling", "hydraulic-levelling"])
+def test_a_python_contact_model_runs_in_the_closed_loop(name):
+    scenario = _short(name, 0.6)
+    mine = excavsim.simulate(scenario, contact=_PythonSpringDamper(scenario.contact()))
+    builtin = excavsim.simulate(scenario, backend=excavsim.Backend.REFERENCE)
+    assert mine.ok and builtin.ok
+    # the numpy plant with the user's law against the compiled plant with the built-in one
+    for signal in ("tip_x", "tip_y"):
+        np.testing.assert_allclose(mine[signal], builtin[signal], rtol=0, atol=1e-12)
+    for signal in ("force_x", "force_y", "model_force_x", "model_force_y"):
+        np.testing.assert_allclose(mine[signal], builtin[signal], rtol=0, atol=1e-9)
+
+
+def test_a_builtin_contact_model_given_as_contact_runs_compiled():
+    scenario = _short("paper-levelling", 0.6)
+    assert _equal(
+        excavsim.simulate(scenario, contact=scenario.contact()), excavsim.simulate(scenario)
+    )
+
+
+class _BadContact:
+    def force(self, t, x, xdot, x_env, xdot_env):
+        return np.array([0.0, np.nan]) if t > 0.01 else np.zeros(2)
+
+
+def test_a_bad_contact_model_gets_one_line_naming_it_and_the_time():
+    from excavsim.model.environment import ContactModelError
+
+    with pytest.raises(
+        ContactModelError,
+        match=r"contact model _BadContact: at t = 0\.01\d+ s: force must be 2 finite",
+    ):
+        excavsim.simulate(_short("paper-levelling", 0.6), contact=_BadContact())
+    with pytest.raises(ValueError, match="runs with valve commands"):
+        Simulator(_short("paper-levelling", 0.6), contact=_BadContact())

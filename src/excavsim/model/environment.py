@@ -77,6 +77,10 @@ class Sinusoid:
         return np.array([self.offset, self.amplitude, self.angular_frequency])
 
 
+class ContactModelError(ValueError):
+    """A contact model in Python that failed: the message names it and the time."""
+
+
 @runtime_checkable
 class ContactModel(Protocol):
     """What the plant needs from a contact model."""

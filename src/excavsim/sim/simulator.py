@@ -20,6 +20,7 @@ simulator with a user controller (the protocol of :mod:`excavsim.control.protoco
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -28,6 +29,7 @@ import numba as nb
 import numpy as np
 
 from excavsim.control import cascade
+from excavsim.control.cascade_controller import CascadeController
 from excavsim.control.protocol import (
     CommandKind,
     ControllerError,
@@ -39,6 +41,12 @@ from excavsim.control.protocol import (
 from excavsim.control.tick_outputs import TICK_OUTPUTS
 from excavsim.model import compiled_plant, kinematics, plant
 from excavsim.model.compiled_plant import LENGTH_MIN
+from excavsim.model.environment import (
+    ContactModelError,
+    FixedGround,
+    FreeSpace,
+    SpringDamper,
+)
 from excavsim.sim import closed_loop, compiled_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
@@ -79,10 +87,27 @@ class Simulator:
         scenario,
         commands: CommandKind | str | None = None,
         *,
+        contact=None,
         setup: closed_loop.Setup | None = None,
     ):
-        self.setup = setup if setup is not None else closed_loop.build(scenario)
+        setup = setup if setup is not None else closed_loop.build(scenario)
         self.commands = None if commands is None else CommandKind(_kind_value(commands))
+        self.contact = contact
+        self._python_contact = None
+        if contact is not None:
+            if not is_compiled_contact(contact):
+                contact = self._python_contact = CheckedContact(contact)
+            setup = with_contact(setup, contact)
+            if self._python_contact is not None:
+                if self.commands is not CommandKind.VALVE:
+                    raise ValueError(
+                        f"contact model {self._python_contact.name}: a contact model in Python runs "
+                        "with valve commands (commands='valve') or through "
+                        "excavsim.simulate(scenario, contact=...), whose built-in controller then "
+                        "runs in Python too"
+                    )
+        self.setup = setup
+        self._trusted = False  # set for the built-in cascade: its NaN stops the run, as compiled
         s = self.setup
         self._P = plant.compiled_params(s.params.machine)
         self._E = np.ascontiguousarray(s.contact_params)
@@ -187,7 +212,10 @@ class Simulator:
                 self._direction[k], self._stroke_ref[k], row,
             )  # fmt: skip
         elif self.commands is CommandKind.VALVE:
-            u = _vector(command, 3, "valve command [V]")
+            if self._trusted and _finite_or_nan_vector(command):
+                u = np.asarray(command, dtype=float)  # NaN reaches the plant, which stops there
+            else:
+                u = _vector(command, 3, "valve command [V]")
             row[_U : _U + 3] = np.minimum(np.maximum(u, -self._u_max), self._u_max)
             row[_FORCE : _FORCE + 2] = self._observation.force
             if not self.setup.params.cartesian and np.isnan(row[_STROKE_REF]):
@@ -211,10 +239,13 @@ class Simulator:
             return self._observation
         u = np.ascontiguousarray(row[_U : _U + 3])
         s = self.setup
-        status, where, _ = compiled_plant.rk4_advance(
-            self._P, self._E, self._x, u, s.t[k], s.params.plant_step, s.n_sub,
-            self._env_position[k], self._env_velocity[k], self._work,
-        )  # fmt: skip
+        if self._python_contact is None:
+            status, where, _ = compiled_plant.rk4_advance(
+                self._P, self._E, self._x, u, s.t[k], s.params.plant_step, s.n_sub,
+                self._env_position[k], self._env_velocity[k], self._work,
+            )  # fmt: skip
+        else:
+            status, where = self._advance_in_python(u, k)
         self._states[k + 1] = self._x
         self._k = k + 1
         self._status, self._where = int(status), int(where)
@@ -283,7 +314,11 @@ class Simulator:
         t = self._k * self.setup.params.period
         xe = self._env_position[k] + self._env_velocity[k] * (t - self.setup.t[k])
         measured = np.empty(N_MEASURED)
-        observe(self._P, self._E, self._x, t, xe, self._env_velocity[k], self._geometry, measured)
+        observe(
+            self._P, self._E, self._x, t, xe, self._env_velocity[k], self._geometry, measured
+        )
+        if self._python_contact is not None:
+            measured[11:13] = self._contact_force(t, measured[6:8], measured[9:11], xe, k)
         reference = TaskReference(
             self._ref_position[k],
             self._ref_velocity[k],
@@ -296,6 +331,33 @@ class Simulator:
             self._desired_force,
         )
         return Observation(self._k, t, self._x.copy(), measured, reference)
+
+    def _contact_force(self, t, tip, tip_velocity, xe, k) -> np.ndarray:
+        assert self._python_contact is not None
+        return self._python_contact.force(t, tip, tip_velocity, xe, self._env_velocity[k])
+
+    def _advance_in_python(self, u: np.ndarray, k: int) -> tuple[int, int]:
+        """One control period of the plant with a contact model in Python: the numpy reference
+        derivative (plant.derivative) and RK4, the valid range checked after every substep."""
+        s = self.setup
+        m = s.params.machine
+        h = s.params.plant_step
+        t0 = float(s.t[k])
+        xe0, xed = self._env_position[k], self._env_velocity[k]
+        contact = self._python_contact
+
+        def f(t, y):
+            return plant.derivative(m, y, u, t, contact, xe0 + xed * (t - t0), xed)
+
+        x = self._x.copy()
+        status, where = compiled_plant.OK, -1
+        for j in range(s.n_sub):
+            x = plant.rk4_step(f, t0 + j * h, x, h)
+            status, where = compiled_plant.check_state(self._P, x)
+            if status != compiled_plant.OK:
+                break
+        self._x[:] = x
+        return int(status), int(where)
 
     def _controller_tick(self, k, ref_pos, ref_vel, ref_acc, direction, stroke_ref, row) -> bool:
         """The compiled controller tick (the compiled loop's) on this simulator's memory."""
@@ -329,6 +391,42 @@ class Simulator:
 _OUTPUT_FIELDS = {f.name: f.size for f in TICK_OUTPUTS.fields}
 
 
+class CheckedContact:
+    """A contact model in Python whose every force is checked: two finite numbers [N]; a force
+    that raises or is not one raises :class:`ContactModelError` naming the model and the time."""
+
+    def __init__(self, model):
+        self.model = model
+        self.name = type(model).__name__
+
+    def force(self, t, x, xdot, x_env, xdot_env) -> np.ndarray:
+        try:
+            f = np.asarray(self.model.force(t, x, xdot, x_env, xdot_env), dtype=float)
+        except Exception as exc:
+            raise ContactModelError(
+                f"contact model {self.name}: at t = {t:.4f} s: force raised {_error_text(exc)}"
+            ) from exc
+        if f.shape != (2,) or not np.all(np.isfinite(f)):
+            raise ContactModelError(
+                f"contact model {self.name}: at t = {t:.4f} s: force must be 2 finite numbers "
+                f"(x, y) [N], got {_shown(f)}"
+            )
+        return f
+
+
+def is_compiled_contact(contact) -> bool:
+    """True for the contact models the compiled plant runs (Eq. 24, the fixed ground, none)."""
+    return contact is None or isinstance(contact, SpringDamper | FixedGround | FreeSpace)
+
+
+def with_contact(setup: closed_loop.Setup, contact) -> closed_loop.Setup:
+    """``setup`` with another contact model (a compiled one's block, or free space's for one in
+    Python); the built-in cascade's reference model uses it too."""
+    block = plant.contact_params(contact if is_compiled_contact(contact) else None)
+    params = dataclasses.replace(setup.params, contact=contact)
+    return dataclasses.replace(setup, params=params, contact_params=block)
+
+
 def _kind_value(kind) -> str:
     return kind.value if isinstance(kind, CommandKind) else str(kind)
 
@@ -336,6 +434,10 @@ def _kind_value(kind) -> str:
 def _shown(value) -> str:
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _finite_or_nan_vector(value) -> bool:
+    return isinstance(value, np.ndarray) and value.shape == (3,) and value.dtype == np.float64
 
 
 def _vector(value, size: int, what: str) -> np.ndarray:
@@ -350,7 +452,9 @@ def _vector(value, size: int, what: str) -> np.ndarray:
     return v
 
 
-def run_controller(setup: closed_loop.Setup, controller, backend=Backend.COMPILED) -> Result:
+def run_controller(
+    setup: closed_loop.Setup, controller, backend=Backend.COMPILED, contact=None
+) -> Result:
     """Run a scenario's setup with a user controller at every tick (the protocol of
     :mod:`excavsim.control.protocol`); the compiled plant advances between ticks.
 
@@ -362,7 +466,9 @@ def run_controller(setup: closed_loop.Setup, controller, backend=Backend.COMPILE
     """
     name = controller_name(controller)
     kind = command_kind(controller)
-    sim = Simulator(setup.scenario, kind, setup=setup)
+    sim = Simulator(setup.scenario, kind, setup=setup, contact=contact)
+    sim._trusted = isinstance(controller, CascadeController)  # as the compiled loop: NaN stops
+    setup = sim.setup
     units = getattr(controller, "signal_units", None)
     try:
         state = controller.init(setup)
@@ -376,6 +482,8 @@ def run_controller(setup: closed_loop.Setup, controller, backend=Backend.COMPILE
         except kinematics.UnreachableError:
             sim.stop_unreachable()
             break
+        except ContactModelError:
+            raise  # the contact model's fault, named by it
         except Exception as exc:
             raise ControllerError(f"{where}: step raised {_error_text(exc)}") from exc
         if not isinstance(returned, tuple) or len(returned) not in (2, 3):
@@ -388,6 +496,8 @@ def run_controller(setup: closed_loop.Setup, controller, backend=Backend.COMPILE
             if len(returned) == 3 and returned[2]:
                 sim.record(returned[2], units)
             obs = sim.step(command)
+        except ContactModelError:
+            raise
         except ValueError as exc:
             raise ControllerError(f"{where}: {exc}") from exc
     return sim.result(backend, controller=name)
