@@ -1,11 +1,11 @@
 """Does throttling the arm valve's outflow stop its head chamber cavitating? A short excavsim study.
 
-Late in the paper's levelling task the arm extends under an over-running load, and with the spec's
-symmetric valve its head chamber sits at the model's cavitation floor (docs/reproduction.md). A
-valve whose edge to tank is smaller than its edge from supply (meter-out ratio r < 1, the machine
-file's ``meter_out_ratio``) keeps pressure on the meter-in side. This script runs the task for a
-few ratios and measures the time at the floor, the late force oscillation and the machine's force
-error.
+Late in the paper's levelling task the arm extends under an over-running load, and with the
+symmetric valve of docs/basis.md §1.3 its head chamber sits at the model's cavitation floor
+(docs/reproduction.md). A valve whose edge to tank is smaller than its edge from supply (meter-out
+ratio r < 1, the machine file's ``meter_out_ratio``) keeps pressure on the meter-in side. This
+script runs the task for a few ratios and measures the time at the floor, the late force oscillation
+and the machine's force error.
 
     .venv/bin/python examples/meter_out_study.py
 

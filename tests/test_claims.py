@@ -70,8 +70,9 @@ def _levelling_errors(gains_scale: float, compensate: bool):
 
 
 def test_contour_compensation_helps_a_lagging_servo():
-    """Claim 2's mechanism: with half the spec's servo gains the servo lags (~5 mm across the path)
-    and W = (0.2, 0.3) lowers the RMS contour error by > 5 % and the tracking error by > 1 %."""
+    """Claim 2's mechanism: with half the servo gains of docs/basis.md §9.6 the servo lags (~5 mm
+    across the path) and W = (0.2, 0.3) lowers the RMS contour error by > 5 % and the tracking error
+    by > 1 %."""
     c_on, t_on = _levelling_errors(0.5, True)
     c_off, t_off = _levelling_errors(0.5, False)
     assert c_on < 0.95 * c_off, (c_on, c_off)
@@ -79,8 +80,9 @@ def test_contour_compensation_helps_a_lagging_servo():
 
 
 def test_contour_compensation_does_not_help_the_stiff_servo():
-    """Claim 2 as measured with the spec's gains: the servo lags < 1 mm, so compensation changes the
-    RMS contour error by less than 0.1 mm (and does not lower it by more than 1 %)."""
+    """Claim 2 as measured with the gains of docs/basis.md §9.6: the servo lags < 1 mm, so
+    compensation changes the RMS contour error by less than 0.1 mm (and does not lower it by more
+    than 1 %)."""
     c_on, _ = _levelling_errors(1.0, True)
     c_off, _ = _levelling_errors(1.0, False)
     assert abs(c_on - c_off) < 1e-4

@@ -155,7 +155,7 @@ def test_result_metrics_on_the_scenario_windows():
 
 
 def test_tde_stability_is_checked_before_the_run():
-    """D~ = 1.0 diag D(theta0) gives rho ~ 4 (spec section 4.6): the run warns before it starts."""
+    """D~ = 1.0 diag D(theta0) gives rho ~ 4 (docs/basis.md §4.6): the run warns before starting."""
     scenario = _short(
         "paper-levelling", 1.0, controller__reference_model__inertia_estimate_scale=1.0
     )

@@ -21,7 +21,7 @@ from excavsim.model.environment import (
 )
 
 W_PAPER = math.pi / 6.0  # [rad/s] the paper's y-axis variation, sin(pi t / 6)
-# Paper Section 4 / spec section 6: k_ex = 1000 N/m, b_ex = 100 N s/m,
+# Paper Section 4 / docs/basis.md §6.2: k_ex = 1000 N/m, b_ex = 100 N s/m,
 # k_ey = 1000 + 1000 sin(pi t / 6) N/m, b_ey = 100 + 100 sin(pi t / 6) N s/m.
 PAPER = SpringDamper(
     stiffness=(Sinusoid.constant(1000.0), Sinusoid(1000.0, 1000.0, W_PAPER)),
@@ -56,7 +56,7 @@ def test_paper_force_values():
 
 
 def test_steady_penetration_gives_the_desired_force():
-    """Spec section 6: with X = X_e + F_d / K_e at rest the tip presses with F_d = (-5, -10) N."""
+    """docs/basis.md §6.1: at rest at X = X_e + F_d / K_e the tip presses with F_d = (-5, -10) N."""
     f_d = np.array([-5.0, -10.0])
     x_env = np.array([5.0, 0.8])
     for t in (0.0, 1.0, 2.0):  # stiffness in y varies: the penetration follows it

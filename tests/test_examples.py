@@ -25,13 +25,13 @@ def test_servo_stiffness_study():
 
 def test_meter_out_study():
     table = _load("meter_out_study").study(ratios=(1.0, 0.5))
-    spec, throttled = table[1.0], table[0.5]
-    assert spec["at_floor_pct"] > 30.0  # the symmetric valve: the head chamber cavitates late
-    assert throttled["at_floor_pct"] < 0.5 * spec["at_floor_pct"]
-    assert throttled["force_x_peak_to_peak_N"] < 0.7 * spec["force_x_peak_to_peak_N"]
-    assert throttled["force_x_rms_error_N"] < 0.8 * spec["force_x_rms_error_N"]
+    symmetric, throttled = table[1.0], table[0.5]
+    assert symmetric["at_floor_pct"] > 30.0  # the symmetric valve: the head chamber cavitates late
+    assert throttled["at_floor_pct"] < 0.5 * symmetric["at_floor_pct"]
+    assert throttled["force_x_peak_to_peak_N"] < 0.7 * symmetric["force_x_peak_to_peak_N"]
+    assert throttled["force_x_rms_error_N"] < 0.8 * symmetric["force_x_rms_error_N"]
     # the contour error is the force loop's penetration, not the valve: it hardly moves
-    assert abs(throttled["contour_error_rms_mm"] - spec["contour_error_rms_mm"]) < 0.5
+    assert abs(throttled["contour_error_rms_mm"] - symmetric["contour_error_rms_mm"]) < 0.5
 
 
 def test_pid_stroke_example():

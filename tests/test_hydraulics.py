@@ -1,6 +1,6 @@
 """Valve, spool and cylinder model: orifice law, valve quadrants, mass bookkeeping of the chambers,
-the static hold as a true equilibrium, and the linearised view against the spec's numbers, the
-nonlinear model's own Jacobian and python-control."""
+the static hold as a true equilibrium, and the linearised view against the numbers of
+docs/basis.md §9.5, the nonlinear model's own Jacobian and python-control."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ from excavsim.model.hydraulics import (
 from excavsim.model.machine import Machine
 
 MACHINE = Machine.load("paper")
-# Spec section 7: theta(0) = IK(P0, gamma_r) = (40.89, -38.38, -92.51) deg.
+# docs/basis.md §7.2: theta(0) = IK(P0, gamma_r) = (40.89, -38.38, -92.51) deg.
 POSE_T0 = kinematics.inverse(MACHINE, 6.0, 1.5, -math.pi / 2)
 P_LIN = MACHINE.orifice_smoothing_pressure
 FD_STEP_REL = 1e-7
@@ -284,8 +284,8 @@ def test_spool_follows_eq13_step_response():
 
 
 # ------------------------------------------------------------------------------- static hold
-def test_spec_holding_pressures_at_t0():
-    """Spec section 4.6 as xd -> 0+: the t = 0 pressures and their defining properties."""
+def test_holding_pressures_at_t0():
+    """docs/basis.md §4.6 as xd -> 0+: the t = 0 pressures and their defining properties."""
     force = static_force(MACHINE, POSE_T0)
     np.testing.assert_allclose(force, [107.39e3, -28.516e3, 0.0], rtol=1e-4, atol=1e-6)
     a1, a2 = MACHINE.area_head, MACHINE.area_rod
@@ -306,8 +306,9 @@ def test_spec_holding_pressures_at_t0():
     np.testing.assert_allclose(p2 / 1e6, [4.9529, 6.6564, 5.7410], atol=1e-3)
 
 
-def test_spec_holding_pressures_are_not_an_equilibrium_with_leakage():
-    """With C_tp the spec's initial state leaks at null: arm and bucket need an open spool."""
+def test_holding_pressures_are_not_an_equilibrium_with_leakage():
+    """With C_tp the initial state of docs/basis.md §7.2 leaks at null: arm and bucket need an
+    open spool."""
     x_p = linkage.stroke(MACHINE, POSE_T0)
     p1, p2 = holding_pressures_for_pose(MACHINE, POSE_T0)
     zeros = np.zeros(3)
@@ -383,8 +384,8 @@ def test_holding_state_is_locally_stable_at_fixed_spool():
 
 
 # ------------------------------------------------------------------------------- linearisation
-def test_linearisation_at_t0_matches_the_spec():
-    """Spec section 9 "Derived at t = 0"; measured M_eq = 1.0099e5/1.1828e4/1864 kg,
+def test_linearisation_at_t0_matches_the_basis():
+    """docs/basis.md §9.5 "Derived at t = 0"; measured M_eq = 1.0099e5/1.1828e4/1864 kg,
     omega_h = 21.70/55.53/106.16 rad/s, K_vel = 0.0309/0.0622/0.0533 m/s/V, zeta_h = 0.180/0.139/0.096."""
     lins = [linearise(MACHINE, j, POSE_T0) for j in range(3)]
     np.testing.assert_allclose([x.M_eq for x in lins], [1.01e5, 1.18e4, 1.86e3], rtol=5e-3)
@@ -395,16 +396,17 @@ def test_linearisation_at_t0_matches_the_spec():
     np.testing.assert_allclose([x.omega_h_eq12 for x in lins], [19.18, 51.88, 91.26], rtol=1e-3)
 
 
-def test_steady_retraction_gain_differs_from_the_spec():
-    """The spec's "retracting" K_vel (0.062/0.103/0.098) is the rod edge's gain sqrt(p_s - p2) at the
-    *extension* rest state; steady retraction runs at its own pressures and is 0.032/0.038/0.038."""
+def test_steady_retraction_gain_differs_from_the_basis():
+    """The "retracting" K_vel of docs/basis.md §9.5 (0.062/0.103/0.098) is the rod edge's gain
+    sqrt(p_s - p2) at the *extension* rest state; steady retraction runs at its own pressures and is
+    0.032/0.038/0.038."""
     lins = [linearise(MACHINE, j, POSE_T0, "retract") for j in range(3)]
     np.testing.assert_allclose([x.K_vel_retract for x in lins], [0.0320, 0.0381, 0.0381], atol=2e-4)
     _, p2_ext = holding_pressures_for_pose(MACHINE, POSE_T0, Direction.EXTEND)
-    spec = (
+    at_extension = (
         MACHINE.valve_coefficient * np.sqrt(MACHINE.supply_pressure - p2_ext) * MACHINE.valve_gain
     )
-    np.testing.assert_allclose(spec / MACHINE.area_rod, [0.062, 0.103, 0.098], atol=5e-4)
+    np.testing.assert_allclose(at_extension / MACHINE.area_rod, [0.062, 0.103, 0.098], atol=5e-4)
 
 
 @pytest.mark.parametrize("joint", [0, 1, 2])
@@ -424,10 +426,11 @@ def test_two_chamber_omega_h_is_exact_for_the_nonlinear_model(joint):
 
 @pytest.mark.parametrize("joint", [0, 1, 2])
 def test_zeta_h_approximates_the_two_chamber_damping(joint):
-    """Leakage and viscous friction, spool at null: the spec's symmetric-cylinder zeta_h is within
-    20 % of the two-chamber model's (measured 0.205/0.119/0.110 against 0.180/0.139/0.096).
-    The smoothed Coulomb friction, linearised at rest (F_c / v_s = 3e5 N s/m), is left out: it
-    would add far more (0.27/0.33/0.56), which is why the linear view is the conservative one."""
+    """Leakage and viscous friction, spool at null: the symmetric-cylinder zeta_h of
+    docs/basis.md §1.6 is within 20 % of the two-chamber model's (measured 0.205/0.119/0.110 against
+    0.180/0.139/0.096). The smoothed Coulomb friction, linearised at rest (F_c / v_s = 3e5 N s/m),
+    is left out: it would add far more (0.27/0.33/0.56), which is why the linear view is the
+    conservative one."""
     no_coulomb = MACHINE.replace(coulomb_friction=[0.0] * 3)
     force, mass, x_p = _t0_rest_model(no_coulomb)
     p1, p2 = holding_pressures(no_coulomb, force)
@@ -451,7 +454,8 @@ def test_flow_gain_is_the_valve_derivative_at_null():
             drop = MACHINE.supply_pressure - (lin.p1 if direction is Direction.EXTEND else lin.p2)
             kv = MACHINE.valve_coefficient[j]
             assert abs(meter_in) / eps == pytest.approx(kv * float(orifice(drop, P_LIN)), rel=1e-12)
-            # K_q is the spec's pure root: the model's smooth orifice is within p_lin / (2 dp) of it
+            # K_q is the pure root of docs/basis.md §1.6: the model's smooth orifice is within
+            # p_lin / (2 dp) of it
             assert abs(meter_in) / eps == pytest.approx(lin.K_q, rel=P_LIN / (2.0 * drop))
             # the two edges pass the flows the piston displaces: the load-flow gain is their mean
             assert 0.5 * (abs(q1[j]) + abs(q2[j])) / eps == pytest.approx(
@@ -555,7 +559,8 @@ def _steady_speed(machine: Machine, force: np.ndarray, u: float, guess: HoldingS
 def test_velocity_gains_are_the_slopes_of_the_nonlinear_steady_motion():
     """With leakage the steady speed is affine in the command (an offset of the holding command,
     about -1 V on arm and bucket); its slope between 3 and 5 V is K_vel of each direction. The
-    spec's "retracting" values (0.062/0.103/0.098) are 2-3 times the slope the model shows."""
+    "retracting" values of docs/basis.md §9.5 (0.062/0.103/0.098) are 2-3 times the slope the model
+    shows."""
     force = static_force(MACHINE, POSE_T0)
     guess = holding_state(MACHINE, POSE_T0)
     for direction, sign in ((Direction.EXTEND, 1.0), (Direction.RETRACT, -1.0)):
@@ -606,7 +611,7 @@ def test_holding_state_with_a_meter_out_restriction_is_an_exact_equilibrium(q):
 
 @pytest.mark.parametrize("direction", [Direction.EXTEND, Direction.RETRACT])
 def test_holding_pressures_with_a_meter_out_restriction_pass_the_area_ratio(direction):
-    """Steady motion: the edge flows are in the area ratio, Q2 / Q1 = A2 / A1 (spec 4.6)."""
+    """Steady motion: edge flows in the area ratio, Q2 / Q1 = A2 / A1 (docs/basis.md §4.6)."""
     force = static_force(THROTTLED, POSE_T0)
     p1, p2 = holding_pressures(THROTTLED, force, direction)
     ps, pt, r = THROTTLED.supply_pressure, THROTTLED.tank_pressure, THROTTLED.meter_out_ratio
@@ -623,11 +628,12 @@ def test_meter_out_ratio_is_optional_and_positive():
     from excavsim.model.machine import MachineError, _resolve
 
     data = parse_toml(_resolve("paper").read_text())
+    file_reason = data["arm"]["meter_out_ratio"]["source"]
     for j in ("boom", "arm", "bucket"):
         del data[j]["meter_out_ratio"]
     m = Machine.from_dict(data)
     np.testing.assert_array_equal(m.meter_out_ratio, 1.0)
-    assert m.sources["arm.meter_out_ratio"].startswith("[A] default 1")
+    assert m.sources["arm.meter_out_ratio"] == file_reason  # the default's reason is the file's
     data["arm"]["meter_out_ratio"] = {"value": 0.0, "unit": "-", "source": "test"}
     with pytest.raises(MachineError, match="arm.meter_out_ratio: must be positive"):
         Machine.from_dict(data)

@@ -12,7 +12,7 @@ from excavsim.control.trajectory import paper_line
 
 DELTA = 0.004
 F_D = np.array([-5.0, -10.0])  # [N] paper section 4
-MODE_A = dict(mass=400.0, damping=1200.0, adaptation_gain=0.005)  # spec section 9
+MODE_A = dict(mass=400.0, damping=1200.0, adaptation_gain=0.005)  # docs/basis.md §9.7
 MODE_B = dict(mass=10.0, damping=300.0, adaptation_gain=0.2)
 
 
@@ -46,7 +46,7 @@ def constant_env_damping(t):
 
 
 def well_posed_stiffness(t):
-    """Spec section 6 well-posed variant: k_ey = 1000 + 500 sin(pi t / 6)."""
+    """docs/basis.md §6.2 well-posed variant: k_ey = 1000 + 500 sin(pi t / 6)."""
     return np.array([1000.0, 1000.0 + 500.0 * math.sin(math.pi * t / 6.0)])
 
 
@@ -66,7 +66,7 @@ def test_force_converges_to_desired_on_a_static_environment_mode_a():
 
 def test_force_tracks_desired_on_the_moving_time_varying_environment_mode_b():
     t, force, _ = simulate(MODE_B, 8.5, well_posed_stiffness, well_posed_damping)
-    window = (t >= 2.0) & (t <= 8.0)  # spec section 8 scoring window
+    window = (t >= 2.0) & (t <= 8.0)  # docs/basis.md §8.1 scoring window
     err = force[window] - F_D
     assert np.all(np.sqrt(np.mean(err**2, axis=0)) < 0.02 * np.abs(F_D))
 
@@ -111,7 +111,7 @@ def one_axis_map(mass, damping, eta, k_e, b_e):
     [
         (MODE_A, True),
         (dict(MODE_A, adaptation_gain=0.05), False),
-        (dict(MODE_A, adaptation_gain=0.2), False),  # spec: Mode A cannot use eta = 0.2
+        (dict(MODE_A, adaptation_gain=0.2), False),  # Mode A cannot use it: docs/basis.md §4.9
         (MODE_B, True),
     ],
 )

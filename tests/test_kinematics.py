@@ -136,7 +136,7 @@ def test_forward_of_inverse_returns_the_pose(pose):
 
 
 def test_inverse_at_the_task_start_pose():
-    """The spec's section 7 initial state: IK((6, 1.5) m, -90 deg) = (40.89, -38.38, -92.51) deg."""
+    """Initial state (docs/basis.md §7.2): IK((6, 1.5) m, -90 deg) = (40.89, -38.38, -92.51) deg."""
     q = inverse(MACHINE, 6.0, 1.5, math.radians(-90.0))
     np.testing.assert_allclose(np.degrees(q), [40.89, -38.38, -92.51], atol=0.005)
 
@@ -193,8 +193,9 @@ def test_forward_3d_rotates_the_planar_tip_about_the_vertical(swing_deg):
 
 
 def test_forward_3d_lateral_line_uses_cosines():
-    """Spec [C] of Eq. (1): at theta0 = 90 deg the lateral offset is the horizontal reach, which the
-    paper's sin-bracket would get wrong (it would give the height)."""
+    """The correction [C] of Eq. (1) in docs/basis.md §0: at theta0 = 90 deg the lateral offset is
+    the horizontal reach, which the paper's sin-bracket would get wrong (it would give the
+    height)."""
     q = np.array([0.6, -0.9, -1.2])
     x, y, _ = forward(MACHINE, q)
     tip = forward_3d(MACHINE, math.pi / 2, q)

@@ -1,14 +1,14 @@
-"""Cylinder linkages of the paper machine (spec section 1, "Cylinder geometry and moment arms").
+"""Cylinder linkages of the paper machine (docs/basis.md §1.7, "Cylinder geometry and moment arms").
 
 Tiers: analytic identities (r = dL/dtheta and dr/dtheta against central differences, the inverse
 round trip), geometric invariants (the four-bar keeps its link lengths, the strokes stay in [0, S]
-and are monotonic), an independent statics computation of tau = r F (virtual work), and the spec's
-numbers at the t = 0 pose and over the levelling task.
+and are monotonic), an independent statics computation of tau = r F (virtual work), and the numbers
+of docs/basis.md §9.3 at the t = 0 pose and over the levelling task.
 
 The task is the paper's straight path of the tip from P0 = (6, 1.5) m to P1 = (4.5, 0) m at the
-constant bucket angle gamma = -90 deg of the spec's t = 0 pose (section 7). Its joint angles come
-from the spec's inverse kinematics (section 3), written out in :func:`task_angles` so that this file
-tests the linkage alone, independent of ``excavsim.model.kinematics``.
+constant bucket angle gamma = -90 deg of the t = 0 pose of docs/basis.md §7.2. Its joint angles come
+from the inverse kinematics of docs/basis.md §3, written out in :func:`task_angles` so that this
+file tests the linkage alone, independent of ``excavsim.model.kinematics``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from excavsim.model.linkage import (
 from excavsim.model.machine import JOINTS, Machine
 
 MACHINE = Machine.load("paper")
-Q0 = np.radians([40.89, -38.38, -92.51])  # spec section 7: theta(0) = IK(P0, gamma_r)
+Q0 = np.radians([40.89, -38.38, -92.51])  # docs/basis.md §7.2: theta(0) = IK(P0, gamma_r)
 RNG_SEED = 20240607
 
 # Central differences with h = 1e-5 rad: truncation h^2/6 L''' is about 2e-11 m and rounding
@@ -60,7 +60,7 @@ def grid(i: int, count: int = 2001) -> np.ndarray:
 
 
 def task_angles(samples: int = 201) -> np.ndarray:
-    """(samples, 3) joint angles [rad] along the levelling path (spec section 3 inverse)."""
+    """(samples, 3) joint angles [rad] along the levelling path (docs/basis.md §3 inverse)."""
     l1, l2, l3 = MACHINE.link_length
     gamma = -math.pi / 2.0
     out = []
@@ -247,10 +247,10 @@ def test_fourbar_takes_the_branch_away_from_the_arm():
 def test_transmission_angle_over_the_task():
     """Measured mu over the task: 68.0-112.5 deg, well inside the usual |mu - 90| <= 50 deg.
 
-    The spec (section 9) gives 52-93 deg. Its lower bound holds; its upper bound does not, for this
+    docs/basis.md §9.3 gives 52-93 deg. Its lower bound holds; its upper bound does not, for this
     angle (max 112.5) nor for the coupler-rocker angle at N (57.1-103.7 deg); no angle between two
-    lines through the four-bar's points gives 52-93 over this task, so the spec's figure is reported
-    as not reproduced.
+    lines through the four-bar's points gives 52-93 over this task, so that figure is reported
+    as not reproduced (docs/basis.md §9.3 marks it [S]).
     """
     mu = np.array([transmission_angle(t) for t in TASK[:, 2]])
     assert mu.min() >= 52.0
@@ -319,7 +319,7 @@ def test_bucket_torque_from_statics():
         assert torque == pytest.approx(moment_arm(MACHINE, at(2, theta3))[2], rel=1e-9)
 
 
-# ---------------------------------------------------------------------------------- spec's numbers
+# ---------------------------------------------------------------- the numbers of docs/basis.md §9.3
 def test_values_at_the_initial_pose():
     np.testing.assert_allclose(stroke(MACHINE, Q0), [0.603, 0.243, 0.593], atol=1e-3)
     np.testing.assert_allclose(moment_arm(MACHINE, Q0), [0.657, -0.573, -0.393], atol=1e-3)
@@ -330,8 +330,9 @@ def test_task_path_starts_at_the_initial_pose_and_stays_declared():
     assert np.all(TASK >= MACHINE.joint_min) and np.all(TASK <= MACHINE.joint_max)
 
 
-def test_task_strokes_and_moment_arms_match_spec_section9():
-    """Spec: strokes 0.60-0.71 / 0.24-0.89 / 0.18-0.59 m, r1 0.58-0.66 m, r2 -0.49 to -0.62 m."""
+def test_task_strokes_and_moment_arms_match_the_basis():
+    """docs/basis.md §9.3: strokes 0.60-0.71 / 0.24-0.89 / 0.18-0.59 m, r1 0.58-0.66 m and r2
+    -0.49 to -0.62 m."""
     strokes = np.array([stroke(MACHINE, q) for q in TASK])
     arms = np.array([moment_arm(MACHINE, q) for q in TASK])
     np.testing.assert_allclose(strokes.min(axis=0), [0.60, 0.24, 0.18], atol=5e-3)

@@ -118,7 +118,8 @@ def test_angles_are_radians(paper):
     assert paper.fourbar_crank_angle == pytest.approx(math.radians(150.0), rel=1e-15)
 
 
-def test_linkage_geometry_is_spec_section9(paper):
+def test_linkage_geometry_matches_the_basis(paper):
+    """The triangles and the bucket four-bar of docs/basis.md §9.3."""
     np.testing.assert_allclose(paper.triangle_pin_a, [0.85, 2.40], rtol=1e-15)
     np.testing.assert_allclose(paper.triangle_pin_b, [1.65, 0.62], rtol=1e-15)
     np.testing.assert_array_equal(paper.triangle_direction, [1.0, -1.0])

@@ -16,7 +16,7 @@ from excavsim.model.valid_range import StopCause
 from excavsim.sim.backend import Backend
 from excavsim.sim.open_loop import simulate_open_loop
 
-Q_TASK = np.radians([40.89, -38.38, -92.51])  # spec section 7: IK of (6, 1.5) m at -90 deg
+Q_TASK = np.radians([40.89, -38.38, -92.51])  # docs/basis.md §7.2: IK of (6, 1.5) m at -90 deg
 
 
 @pytest.fixture(scope="module")
@@ -300,12 +300,13 @@ def test_core_derivative_with_contact_equals_reference(machine, kind):
 def test_small_valve_step_matches_transfer_function(machine, joint):
     """Nonlinear plant vs python-control's response of G(s) (Eqs. 11-14) for a 0.3-V step.
 
-    Operating point: the task's first pose at rest with the spec 4.6 extension pressures, on a
-    machine without leakage and Coulomb friction: the linear model has neither (leakage makes the
-    null-spool state a non-equilibrium; the smoothed Coulomb term is a 3e5 N s/m damper at rest
-    that G(s) leaves out). Tolerance 5 % of the peak response over 1 s: G(s) holds the other
-    joints still (they are held by oil columns, not locked: ~4 % on the boom, whose reaction the
-    arm's inertia couples into) and freezes r, V1, V2 and K_q over a 9-18 mm stroke (1-3 %).
+    Operating point: the task's first pose at rest with the extension pressures of
+    docs/basis.md §4.6, on a machine without leakage and Coulomb friction: the linear model has
+    neither (leakage makes the null-spool state a non-equilibrium; the smoothed Coulomb term is a
+    3e5 N s/m damper at rest that G(s) leaves out). Tolerance 5 % of the peak response over 1 s:
+    G(s) holds the other joints still (they are held by oil columns, not locked: ~4 % on the boom,
+    whose reaction the arm's inertia couples into) and freezes r, V1, V2 and K_q over a 9-18 mm
+    stroke (1-3 %).
     """
     from excavsim.model import hydraulics
 

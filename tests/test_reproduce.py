@@ -37,7 +37,8 @@ def test_force_axis_verdicts(mean, rms, expected):
     assert rep.judge_force_tracking(mean, rms, desired) is all(expected)
 
 
-def test_force_thresholds_are_the_spec_ones():
+def test_force_thresholds_are_the_basis_ones():
+    """The thresholds and windows of docs/basis.md §8.1 and §8.3."""
     assert (scoring.FORCE_MEAN_FRACTION, scoring.FORCE_RMS_FRACTION) == (0.10, 0.20)
     assert scoring.FULL_WINDOWS.tracking == (1.0, 8.5)
     assert scoring.FULL_WINDOWS.force == (2.0, 8.0)

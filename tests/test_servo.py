@@ -11,11 +11,11 @@ from hypothesis import strategies as st
 
 from excavsim.control import servo
 
-DELTA = 0.004  # [s] spec section 4
+DELTA = 0.004  # [s] docs/basis.md §4 and §9.8
 
 
 def make_params(max_command: float = 10.0, leak: float = 0.05) -> servo.StrokeServoParams:
-    """Spec section 9 gains (boom, arm, bucket)."""
+    """The gains of docs/basis.md §9.6 (boom, arm, bucket)."""
     return servo.StrokeServoParams(
         proportional_gain=[100.0, 160.0, 200.0],
         integral_gain=[800.0, 2560.0, 3200.0],

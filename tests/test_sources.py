@@ -15,19 +15,21 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BASIS = ROOT / "docs" / "basis.md"
 
-# Files held to the rule, as globs relative to the repository root.
-CHECKED = ["src/excavsim/data/**/*.toml", "docs/**/*.md"]
-# Not covered yet: these are being rewritten on another branch. Move each entry into CHECKED
-# once its citations are fixed; the aim is an empty list.
-NOT_YET_COVERED = [
+# Files held to the rule, as globs relative to the repository root. Each glob must match a file.
+CHECKED = [
     "README.md",
-    "docs/architecture.md",
+    "docs/**/*.md",
+    "src/excavsim/data/**/*.toml",
     "src/**/*.py",
     "tests/**/*.py",
     "scripts/**/*.py",
     "examples/**/*.py",
     "benchmarks/**/*.py",
 ]
+# Not covered yet: docs/architecture.md is being written on another branch and may not exist here
+# yet (a path that does not exist matches nothing). Move each entry into CHECKED once its
+# citations are fixed; the aim is an empty list.
+NOT_YET_COVERED = ["docs/architecture.md"]
 # This file names the forbidden patterns in order to test them.
 EXEMPT = ["tests/test_sources.py"]
 
@@ -201,13 +203,38 @@ def test_an_unknown_section_is_reported():
     assert [number for number in cited if number not in headings] == ["4.10"]
 
 
-def test_the_scan_covers_the_data_files_and_the_docs():
+def test_the_scan_covers_the_data_files_the_docs_the_readme_and_the_code():
     files = {_relative(p) for p in checked_files()}
     assert "docs/basis.md" in files and "docs/model.md" in files
     assert "src/excavsim/data/machines/paper.toml" in files
     assert "src/excavsim/data/scenarios/paper-levelling.toml" in files
     assert len([f for f in files if f.startswith("docs/parts/")]) >= 6
-    assert not any(f.endswith(".py") or f == "README.md" for f in files)
+    assert "README.md" in files
+    assert {"src/excavsim/cli.py", "src/excavsim/model/hydraulics.py"} <= files
+    assert "src/excavsim/paper/reproduce.py" in files
+    for folder in ("tests", "scripts", "examples", "benchmarks"):
+        assert any(f.startswith(folder + "/") and f.endswith(".py") for f in files), folder
+    assert "tests/test_sources.py" not in files  # it plants the forbidden patterns
+
+
+@pytest.mark.parametrize("pattern", CHECKED)
+def test_every_checked_glob_matches_a_file(pattern):
+    # A glob that matches nothing (a typo, a moved folder) would check nothing and pass.
+    assert _files([pattern]), f"{pattern} matches no file"
+
+
+def test_a_file_not_yet_covered_is_skipped_when_present_and_harmless_when_absent(
+    tmp_path, monkeypatch
+):
+    # docs/architecture.md may not exist yet: absent, its entry removes nothing and fails nothing.
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "model.md").write_text("x", encoding="utf-8")
+    (tmp_path / "README.md").write_text("x", encoding="utf-8")
+    monkeypatch.setitem(globals(), "ROOT", tmp_path)
+    expected = ["README.md", "docs/model.md"]
+    assert [_relative(p) for p in checked_files()] == expected
+    (tmp_path / "docs" / "architecture.md").write_text("the spec says", encoding="utf-8")
+    assert [_relative(p) for p in checked_files()] == expected
 
 
 # --- the rule ----------------------------------------------------------------------------------

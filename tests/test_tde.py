@@ -156,7 +156,7 @@ def test_joint_acceleration_command_inverts_the_task_acceleration(machine, theta
 
 
 def test_spectral_radius_at_theta0(theta0, inertia0):
-    # Spec section 4.6: D~ = diag(D(theta0)) gives rho = 4.0; 0.3 diag gives 0.85 (see the path
+    # docs/basis.md §4.6: D~ = diag(D(theta0)) gives rho = 4.0; 0.3 diag gives 0.85 (see the path
     # test: 0.85 is the maximum over the path, at theta0 itself it is 0.82).
     np.testing.assert_allclose(np.degrees(theta0), [40.89, -38.38, -92.51], atol=5e-3)
     diag = tde.scaled_diagonal_estimate(inertia0, 1.0)

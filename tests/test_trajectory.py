@@ -61,7 +61,7 @@ def test_paper_line():
     np.testing.assert_allclose(path.position(10.0), [4.5, 0.0])
     np.testing.assert_allclose(path.velocity(np.array([0.0, 0.5, 8.5, 9.0])), 0.0)
     assert path.orientation == pytest.approx(-math.pi / 2.0)
-    assert path.peak_speed() == pytest.approx(0.497, abs=1e-3)  # spec: 0.50 m/s
+    assert path.peak_speed() == pytest.approx(0.497, abs=1e-3)  # docs/basis.md §4.1: 0.50 m/s
     assert np.hypot(*path.velocity(4.5)) == pytest.approx(path.peak_speed())
     np.testing.assert_allclose(path.tangent(), [-math.sqrt(0.5), -math.sqrt(0.5)])
 

@@ -1,4 +1,4 @@
-"""Figures of merit of a run (spec section 8), as functions of plain arrays.
+"""Figures of merit of a run (docs/basis.md §8), as functions of plain arrays.
 
 Conventions: ``t`` is an increasing (N,) time array [s]; signals are (N,) or (N, k) arrays sampled
 at ``t`` (one column per axis or cylinder). A ``window`` (t_start, t_end) [s] keeps the samples with
@@ -8,9 +8,9 @@ uniform; on a uniform grid they equal the sample means up to the end-point weigh
 
 * RMS over a window: sqrt((1/T) integral e^2 dt).
 * Running RMS: sqrt((1/t) integral_0^t e^2 dt), t measured from the first sample.
-* Settling time: the time after the step from which the response stays within +-band * |step| of
-  the final value (2 % and 5 % bands in the spec), the last exit from the band located by linear
-  interpolation between samples.
+* Settling time: the time after the step from which the response stays within +-band * |step| of the
+  final value (2 % and 5 % bands in docs/basis.md §8.2), the last exit from the band located by
+  linear interpolation between samples.
 * Overshoot: the largest excursion beyond the final value in the direction of the step, in % of the
   step.
 """
@@ -110,7 +110,7 @@ class TrackingErrorRMS(NamedTuple):
 
 
 def tracking_error_rms(t, reference, actual, window=None) -> TrackingErrorRMS:
-    """RMS of e = X_r - X per axis and of its Euclidean norm (spec section 8).
+    """RMS of e = X_r - X per axis and of its Euclidean norm (docs/basis.md §8.1).
 
     Parameters
     ----------
@@ -132,7 +132,7 @@ class ForceErrorStats(NamedTuple):
 
 
 def force_error_stats(t, force, desired_force, window=None) -> ForceErrorStats:
-    """Mean and RMS of F_e - F_d over ``window`` (spec section 8 scores [2, 8] s).
+    """Mean and RMS of F_e - F_d over ``window`` (docs/basis.md §8.1 scores [2, 8] s).
 
     Parameters
     ----------

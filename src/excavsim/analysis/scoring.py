@@ -6,7 +6,7 @@ reproduction on its fixed ones): for a Cartesian (levelling) run the RMS contour
 errors on the tracking window and the force error's mean and RMS on the force window and after
 the motion; for a stroke step the settling times, overshoot and rise time. A force has converged on
 an axis when its mean error is below 10 % and its RMS error below 20 % of |F_d| (the paper's
-Section 4 criterion as the engineering basis states it, docs/reproduction.md).
+Section 4 criterion as docs/basis.md §8.1 states it, docs/reproduction.md).
 """
 
 from __future__ import annotations
@@ -40,10 +40,10 @@ class Windows:
 FULL_WINDOWS = Windows(tracking=(1.0, 8.5), force=(2.0, 8.0), after_motion=(8.5, 10.0))
 
 
-# The default rule (``default_windows``), for a scenario whose file gives no [scoring] window: the
-# spec's W = [1, 8.5] s starts half a second after the motion starts and ends with it; the force is
-# scored from 2 s to 8 s (or the run's end); "after the motion" runs from the path's end to the
-# run's end.
+# The default rule (``default_windows``), for a scenario whose file gives no [scoring] window:
+# the W = [1, 8.5] s of docs/basis.md §8.1 starts half a second after the motion starts and ends
+# with it; the force is scored from 2 s to 8 s (or the run's end); "after the motion" runs from the
+# path's end to the run's end.
 _TRACKING_DELAY = 0.5  # [s] after the path's start time
 _FORCE_START = 2.0  # [s]
 _FORCE_END = 8.0  # [s]
@@ -51,7 +51,8 @@ _FORCE_END = 8.0  # [s]
 
 def default_windows(path_start: float, path_end: float, duration: float) -> Windows:
     """The windows of a tip path over [path_start, path_end] in a run of ``duration`` [s] by the
-    spec's rule; FULL_WINDOWS for the paper's levelling task (tests hold them equal)."""
+    rule of docs/basis.md §8.1; FULL_WINDOWS for the paper's levelling task (tests hold them equal).
+    """
     start, end, duration = float(path_start), float(path_end), float(duration)
     return Windows(
         tracking=(start + _TRACKING_DELAY, min(end, duration)),

@@ -60,7 +60,7 @@ class ScenarioError(ValueError):
 
 
 class ServoKind(enum.Enum):
-    """Cylinder stroke servo law (spec section 5, Eq. 15)."""
+    """Cylinder stroke servo law (docs/basis.md §5, Eq. 15)."""
 
     NPI = "npi"  # nonlinear PI: the integral leaks by a / (a + edot^2) per tick
     PI = "pi"  # linear PI baseline: the same law with a -> infinity
@@ -105,7 +105,7 @@ def _set_arrays(obj: Any, shapes: Mapping[str, tuple[int, ...]]) -> None:
 # ------------------------------------------------------------------------------------ the parts
 @dataclass(frozen=True)
 class Timing:
-    """Run length and the two rates (spec section 7): the command is held over each period.
+    """Run length and the two rates (docs/basis.md §7.1): the command is held over each period.
 
     Parameters
     ----------
@@ -149,7 +149,7 @@ class PathSpec:
 
 @dataclass(frozen=True, eq=False)
 class StrokeStepSpec:
-    """A step on one cylinder's stroke reference, the others holding (spec section 8).
+    """A step on one cylinder's stroke reference, the others holding (docs/basis.md §8.2).
 
     Parameters
     ----------
@@ -232,7 +232,7 @@ class ImpedanceSpec:
 
 @dataclass(frozen=True)
 class ReferenceModelSpec:
-    """Mode B rigid-body reference model (spec section 4).
+    """Mode B rigid-body reference model (docs/basis.md §4.8).
 
     ``orientation_kp`` [1/s^2] and ``orientation_kd`` [1/s] of the PD on gamma;
     ``inertia_estimate_scale`` [-]: the model's TDE uses D~ = scale diag D(theta0).
@@ -245,7 +245,7 @@ class ReferenceModelSpec:
 
 @dataclass(frozen=True, eq=False)
 class ServoSpec:
-    """Per-cylinder stroke servo (Eq. 15, spec section 5), arrays ordered (boom, arm, bucket).
+    """Per-cylinder stroke servo (Eq. 15, docs/basis.md §5), arrays ordered (boom, arm, bucket).
 
     ``proportional_gain`` K_p [V/m], ``integral_gain`` K_i [V/(m s)], ``feedforward_gain`` K_ff
     [s^2], ``leak_constant`` a [(m/s)^2] (NPI only).
@@ -276,7 +276,7 @@ class ContourSpec:
 
 @dataclass(frozen=True)
 class TdeFeedforwardSpec:
-    """Mode A optional TDE valve feed-forward (spec 4.6): D~ = scale diag D(theta0)."""
+    """Mode A optional TDE valve feed-forward (docs/basis.md §4.6): D~ = scale diag D(theta0)."""
 
     enabled: bool
     inertia_estimate_scale: float
@@ -284,7 +284,7 @@ class TdeFeedforwardSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """The integrated controller of Fig. 3 (spec section 4)."""
+    """The integrated controller of Fig. 3 (docs/basis.md §4)."""
 
     architecture: Architecture
     impedance: ImpedanceSpec

@@ -1,16 +1,16 @@
-"""The integrated controller of the paper's Fig. 3, in both architectures of the spec (section 4).
+"""The integrated controller of the paper's Fig. 3, in both architectures of docs/basis.md §4.
 
 One control tick (period delta) maps a measurement of the machine to valve commands:
 
-``hydraulic`` (spec Mode A, admittance through the real hydraulic plant)
+``hydraulic`` (Mode A of docs/basis.md §4, admittance through the real hydraulic plant)
     The force-tracking impedance (Eqs. 20-21 [C]) integrates a commanded tip state (X_c, Xdot_c)
     from the *measured* contact force; Eq. (23) and inverse kinematics turn it into joint
     references; contour compensation (Eqs. 16-18 [C]) corrects the boom and arm; the stroke servos
     (Eq. 15) drive the valves. Optionally time-delay estimation (Eq. 22 [C]) adds a load-compensating
-    valve feed-forward (spec 4.6). The force loop closes through the machine: its force figures are
-    the machine's.
+    valve feed-forward (docs/basis.md §4.6). The force loop closes through the machine: its force
+    figures are the machine's.
 
-``paper`` (spec Mode B, the paper's reproduction)
+``paper`` (Mode B of docs/basis.md §4.8, the paper's reproduction)
     Jung's TDE impedance controller (Eqs. 4, 20-23) drives a *rigid-body reference model* of the
     arm with torque input, in contact with the environment law (Eq. 24); the hydraulic plant
     tracks the model's joint trajectory through the same contour compensation and stroke servos.
@@ -39,7 +39,7 @@ from excavsim.model.machine import Machine
 
 
 class Architecture(enum.Enum):
-    """Where the force loop closes (spec section 4)."""
+    """Where the force loop closes (docs/basis.md §4)."""
 
     PAPER = "paper"  # Mode B: impedance on a rigid-body reference model the plant tracks
     HYDRAULIC = "hydraulic"  # Mode A: admittance through the hydraulic plant

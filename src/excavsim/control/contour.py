@@ -1,14 +1,14 @@
 """Contour error and the cross-coupled contour compensation (Eqs. 16-18).
 
 Geometry (planar tip frame: x forward, y up, SI metres). For a path segment from P0 to P1 with unit
-tangent ``t = (P1 - P0) / |P1 - P0|`` the paper's direction cosines are (Eq. 16, spec section 4.4)
+tangent ``t = (P1 - P0) / |P1 - P0|`` the paper's direction cosines are (Eq. 16, docs/basis.md §4.4)
 
     C_x = t_y,    C_y = t_x,    normal  n = (-C_x, C_y) = (-t_y, t_x)
 
 so ``n`` is the tangent turned +90 deg: the normal on the *left* of the direction of travel. The
 signed contour error of a tip position X is
 
-    eps = n . (P0 - X)                              (spec sections 4.4 and 8)
+    eps = n . (P0 - X)                              (docs/basis.md §4.4 and §8.1)
 
 Sign, checked geometrically: eps > 0 when X lies on the *right* of the path seen along the travel
 direction (X = P_path - eps n). For the paper's line (6, 1.5) -> (4.5, 0) m the travel direction is
@@ -84,7 +84,7 @@ def line_contour_error(point: np.ndarray, start: np.ndarray, end: np.ndarray) ->
 def contour_error_from_reference(point, reference, c_x: float, c_y: float) -> np.ndarray:
     """eps = n . (X_ref - X) [m] to the line through ``reference`` with direction cosines C_x, C_y.
 
-    The servo contour error of spec section 4.4, eps_k = n . (X_c - X_k), measured against the
+    The servo contour error of docs/basis.md §4.4, eps_k = n . (X_c - X_k), measured against the
     commanded path (the line through X_c parallel to the reference path).
 
     Parameters
@@ -100,7 +100,7 @@ def contour_error_from_reference(point, reference, c_x: float, c_y: float) -> np
 
 @kernel
 def contour_error_law(x, y, ref_x, ref_y, c_x, c_y):
-    """eps = n . (X_ref - X) with n = (-C_x, C_y) (spec section 4.4; element-wise via ``py_func``)."""
+    """eps = n . (X_ref - X), n = (-C_x, C_y) (docs/basis.md §4.4; element-wise via ``py_func``)."""
     return -c_x * (ref_x - x) + c_y * (ref_y - y)
 
 

@@ -1,9 +1,9 @@
 """Force-tracking impedance with the adaptive law (Eqs. 19-21), run as an admittance.
 
 Per Cartesian axis (x, y) the controller integrates a commanded tip state (X_c, Xdot_c) from the
-force error (spec section 4, step 2). With the environment estimate Xhat_e (Xhat_e = X_r, spec
-section 4.1) and the measured contact force F_e (the force the tip exerts on the environment),
-each tick k:
+force error (docs/basis.md §4.2). With the environment estimate Xhat_e (Xhat_e = X_r,
+docs/basis.md §4.1) and the measured contact force F_e (the force the tip exerts on the
+environment), each tick k:
 
     epsdot_c = Xdothat_e - Xdot_c                                          (eps = X_e - X, Eq. 20)
     V_k      = Xddhat_e + M^-1 [B (epsdot_c + w_k) + F_d - F_e,k]          Eq. (21) force branch [C]
@@ -17,14 +17,14 @@ as in the paper; the state returned by :func:`step` at tick k holds w_{k+1} (alr
 F_e,k), which is the value the next tick uses.
 
 [C] The paper's Eq. (21) force branch omits the environment acceleration (it assumes Xdd_e = 0);
-here X_e moves along the path, so Xddhat_e is added (spec section 0). Eq. (20) has no stiffness term
-(K = 0 in the force-controlled direction, Jung & Hsia), so eps_c itself does not enter V.
+here X_e moves along the path, so Xddhat_e is added (docs/basis.md §0). Eq. (20) has no stiffness
+term (K = 0 in the force-controlled direction, Jung & Hsia), so eps_c itself does not enter V.
 
 Steady state with ideal tracking (X = X_c) against F_e = K_e (X - X_e) + B_e (Xdot - Xdot_e): the
 only fixed point of the adaptive law is F_e = F_d; per axis the loop's characteristic polynomial
 (continuous-time view, eta/delta as the adaptation rate) is
 
-    M s^3 + (B + B_e) s^2 + (K_e + (eta/delta) B_e) s + (eta/delta) K_e       (spec section 4)
+    M s^3 + (B + B_e) s^2 + (K_e + (eta/delta) B_e) s + (eta/delta) K_e       (docs/basis.md §4.9)
 
 given by :func:`ideal_tracking_polynomial`.
 """
@@ -93,7 +93,7 @@ class ImpedanceState(NamedTuple):
 
 
 def init(position, velocity=0.0, adaptive_offset=0.0, n_axes: int = 2) -> ImpedanceState:
-    """Admittance state at the start (spec section 4.2: X_c = P0, Xdot_c = 0, w = 0).
+    """Admittance state at the start (docs/basis.md §4.2: X_c = P0, Xdot_c = 0, w = 0).
 
     Parameters
     ----------
@@ -223,7 +223,7 @@ def ideal_tracking_polynomial(
 ) -> np.ndarray:
     """Characteristic polynomial of one axis of the adaptive admittance with ideal tracking.
 
-    M s^3 + (B + B_e) s^2 + (K_e + (eta/delta) B_e) s + (eta/delta) K_e  (spec section 4), from
+    M s^3 + (B + B_e) s^2 + (K_e + (eta/delta) B_e) s + (eta/delta) K_e  (docs/basis.md §4.9), from
     M zddd + (B + B_e) zdd + K_e zd = (eta/delta)(F_d - K_e z - B_e zd), z = X - X_e.
 
     Returns

@@ -1,7 +1,7 @@
 """Cylinder stroke servo: the nonlinear PI of Eq. (15) and its linear PI baseline.
 
 One law per cylinder, vectorised over the cylinders (shape (n,), ordered boom, arm, bucket). Each
-control tick k, with period delta [s] (spec section 5, Eq. (15) written in full):
+control tick k, with period delta [s] (docs/basis.md §5, Eq. (15) written in full):
 
     e_k     = x_pd - x_p                                   stroke error [m]
     edot_k  = (e_k - e_{k-1}) / delta                      error rate [m/s]; 0 on the first tick
@@ -59,7 +59,7 @@ class StrokeServoParams:
     integral_gain : (n,) K_i [V/(m s)]
     feedforward_gain : (n,) K_ff [s^2], gain of the reference stroke acceleration inside the
         integral (the paper's second K_a, renamed [C]). Choose ``1 / (K_i K_vel)`` for a unit
-        velocity feed-forward (spec section 5); 0 when a separate ``u_ff`` is used.
+        velocity feed-forward (docs/basis.md §5); 0 when a separate ``u_ff`` is used.
     leak_constant : (n,) a [(m/s)^2] of the factor ``a / (a + edot^2)``; ``inf`` gives linear PI.
     period : control period delta [s].
     max_command : u_max [V], the command is saturated to +-u_max.
@@ -161,8 +161,8 @@ def step(
     stroke_reference : (n,) x_pd [m]
     stroke : (n,) measured x_p [m]
     stroke_reference_acceleration : (n,) xdd_pd [m/s^2], enters the integral through K_ff
-    feedforward_command : (n,) or scalar u_ff [V] added before saturation (TDE feed-forward, spec
-        section 4.6); 0 by default
+    feedforward_command : (n,) or scalar u_ff [V] added before saturation (TDE feed-forward,
+        docs/basis.md §4.6); 0 by default
 
     Returns
     -------

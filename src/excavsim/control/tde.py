@@ -10,9 +10,9 @@ D~ of the inertia, each control tick k (period delta):
 
 equivalently tau_k = tau_{k-1} + D~ (U_k - thetadd_{k-1}) + tau_e,k - tau_e,k-1.
 
-Corrections [C] (spec section 0): Eq. (4) uses thetadd(t - delta), not thetadot(t - delta); Eq. (22)
-adds tau_e(t) (the current external torque), where the paper writes tau_e(t - delta) and a stray
-"tau(t) = tau(t - delta)".
+Corrections [C] (docs/basis.md §0): Eq. (4) uses thetadd(t - delta), not thetadot(t - delta);
+Eq. (22) adds tau_e(t) (the current external torque), where the paper writes tau_e(t - delta) and a
+stray "tau(t) = tau(t - delta)".
 
 H^ estimates H + (D - D~) thetadd to O(delta); it equals H only when D~ = D. With D~ != D the
 closed loop is thetadd_k = D^-1 D~ U_k + (I - D^-1 D~) thetadd_{k-1} + O(delta), stable when
@@ -45,7 +45,7 @@ class TimeDelayParams:
 
     Parameters
     ----------
-    inertia_estimate : (n, n) constant D~ [kg m^2]; spec section 4.6 uses 0.3 diag(D(theta0))
+    inertia_estimate : (n, n) constant D~ [kg m^2]; docs/basis.md §4.6 uses 0.3 diag(D(theta0))
     period : control period delta [s]
     """
 
@@ -120,9 +120,9 @@ def step(
     acceleration_command : (n,) U_k [rad/s^2] (Eq. 23)
     external_torque : (n,) tau_e,k = J_xy^T F_e,k [N m]
     applied_torque_prev : (n,) torque actually applied over the previous tick [N m]. ``None`` uses
-        the estimator's own previous command (the reference-model use, spec Mode B); pass the torque
-        measured from the chamber pressures, diag(r)(p1 A1 - p2 A2)_{k-1}, on the hydraulic machine
-        (spec section 4.6).
+        the estimator's own previous command (the reference-model use, Mode B of
+        docs/basis.md §4.8); pass the torque measured from the chamber pressures,
+        diag(r)(p1 A1 - p2 A2)_{k-1}, on the hydraulic machine (docs/basis.md §4.6).
 
     Returns
     -------
@@ -227,7 +227,7 @@ def tde_spectral_radius(mass_matrix, inertia_estimate) -> np.ndarray:
 
 
 def scaled_diagonal_estimate(mass_matrix, scale: float) -> np.ndarray:
-    """D~ = scale * diag(D(theta0)) [kg m^2], shape (n, n); spec section 4.6 uses scale = 0.3.
+    """D~ = scale * diag(D(theta0)) [kg m^2], shape (n, n); docs/basis.md §4.6 uses scale = 0.3.
 
     Parameters
     ----------

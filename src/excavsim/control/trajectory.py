@@ -5,7 +5,7 @@ x forward, y up, SI), the constant orientation reference gamma_r [rad], the path
 signed contour error of a tip position (delegated to :mod:`excavsim.control.contour`, so the sign
 convention is the one documented there).
 
-Time law (spec section 4.1 [A]): the quintic s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on
+Time law (docs/basis.md §4.1 [A]): the quintic s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 on
 tau = (t - t0) / (t1 - t0), held at 0 before t0 and at 1 after t1. Velocity and acceleration are
 zero at both ends, so s(t) is C^2 on the whole time line (the jerk jumps at t0 and t1). Peak rate
 1.875/T, peak acceleration 10/sqrt(3)/T^2 with T = t1 - t0.
@@ -135,7 +135,7 @@ class LinePath:
 
 def paper_line() -> LinePath:
     """The levelling line of the paper: (6, 1.5) m -> (4.5, 0) m [P], over [0.5, 8.5] s and
-    gamma_r = -90 deg [A] (spec section 4.1: peak tip speed 0.50 m/s)."""
+    gamma_r = -90 deg [A] (docs/basis.md §4.1: peak tip speed 0.50 m/s)."""
     return LinePath(
         start=np.array([6.0, 1.5]),
         end=np.array([4.5, 0.0]),

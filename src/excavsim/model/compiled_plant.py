@@ -1,8 +1,8 @@
 """The compiled plant core: the 18-state derivative and fixed-step RK4, in scalar numba code.
 
 This is the fast twin of the readable numpy reference in :mod:`excavsim.model.plant`, built from
-the same equations (spec sections 1-3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds the
-two equal (1e-10 over a 2-s run with a varying command).
+the same equations (docs/basis.md §1–§3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds
+the two equal (1e-10 over a 2-s run with a varying command).
 
 Where the speed comes from (docs/model.md lists what was tried and did not help):
 
@@ -86,7 +86,7 @@ FB_ROCKER_LENGTH = 79
 END_LOW = 80  # joint angle at the end stop below the declared range
 END_HIGH = 83  # joint angle at the end stop above the declared range
 END_LOW_IS_ZERO = 86  # 1.0 where the lower end stop is stroke 0
-# Derived once per machine (spec section 2 shorthand), so the derivative does not recompute them
+# Derived once per machine (docs/basis.md §2 shorthand), so the derivative does not recompute them
 RB_D = 89  # 3: d1, d2, d3 of the inertia matrix
 RB_K = 92  # 3: k_a, k_b, k_c
 RB_G = 95  # 3: gravity coefficients g(m1 c1 + (m2 + m3) l1), g(m2 c2 + m3 l2), g m3 c3
@@ -297,13 +297,13 @@ def contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
 
 @_jit_kernel
 def _orifice(dp, p_lin):
-    # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (spec section 1).
+    # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (docs/basis.md §1.3).
     return dp / math.sqrt(abs(dp) + p_lin)
 
 
 @_jit_kernel
 def bucket_length_and_arm(P, cos_t3, sin_t3):
-    """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, spec section 1).
+    """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, docs/basis.md §1.7).
 
     Takes cos and sin of theta3 (the caller has them from the absolute angles).
     """
@@ -361,7 +361,7 @@ def rigid_acceleration(
     sq3 = s3 * co2 - co3 * s2
     cq23 = co3 * co1 + s3 * s1
     sq23 = s3 * co1 - co3 * s1
-    # inertia matrix D (Eq. 3, spec section 2); d_i and k_a, k_b, k_c precomputed in P
+    # inertia matrix D (Eq. 3, docs/basis.md §2); d_i and k_a, k_b, k_c precomputed in P
     d1, d2, d3 = P[RB_D], P[RB_D + 1], P[RB_D + 2]
     ka, kb, kc = P[RB_K], P[RB_K + 1], P[RB_K + 2]
     D11 = d1 + 2.0 * ka * cq2 + 2.0 * kb * cq23 + 2.0 * kc * cq3
@@ -441,7 +441,7 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     p_s = P[P_SUPPLY]
     p_t = P[P_TANK]
     p_lin = P[P_LIN]
-    # critical-centre four-way valve, spool saturated at +-1 (spec section 1)
+    # critical-centre four-way valve, spool saturated at +-1 (docs/basis.md §1.3)
     xs = min(max(xv, -1.0), 1.0)
     kv = P[VALVE_COEFF + i]
     ro = P[METER_OUT_RATIO + i]  # the edge to tank meters out

@@ -1,6 +1,6 @@
 """Rigid-body dynamics of the boom-arm-bucket chain in the vertical plane.
 
-Equation of motion, paper Eq. (3) with ``H = h + G`` split as in spec section 2::
+Equation of motion, paper Eq. (3) with ``H = h + G`` split as in docs/basis.md §2::
 
     D(q) qdd + h(q, qd) + G(q) = tau - J_xy(q).T @ F_e
 
@@ -13,7 +13,7 @@ inertia I_i about that centre; the cylinder masses are lumped into the links [A]
 says so for each mass), and the I_i of the paper machine are slender-rod values m l^2 / 12 from the
 data file, not a modelling choice made here.
 
-The closed forms are those of spec section 2. They were re-derived (Lagrange, ``D = T.T D_phi T``
+The closed forms are those of docs/basis.md §2. They were re-derived (Lagrange, ``D = T.T D_phi T``
 with ``T`` the lower-triangular matrix of ones) and found correct as printed; the tests hold them
 against pinocchio, MuJoCo, the kinetic and potential energies and the Christoffel symbols of D.
 """
@@ -39,7 +39,7 @@ def _joint_vector(value, name: str) -> np.ndarray:
 
 
 def _inertia_constants(machine: Machine) -> tuple[float, float, float, float, float, float]:
-    """``(d1, d2, d3, k_a, k_b, k_c)`` of spec section 2 [kg m^2]."""
+    """``(d1, d2, d3, k_a, k_b, k_c)`` of docs/basis.md §2 [kg m^2]."""
     l1, l2, _ = machine.link_length
     m1, m2, m3 = machine.link_mass
     c1, c2, c3 = machine.com_distance
@@ -88,7 +88,7 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
 
 def _mass_matrix_entries(machine: Machine, cos2, cos3, cos23):
     """(D11, D12, D13, D22, D23, D33) from cos(theta2), cos(theta3), cos(theta2 + theta3); floats
-    or arrays of them. Spec section 2 (the paper's D of Eq. (3))."""
+    or arrays of them. docs/basis.md §2 (the paper's D of Eq. (3))."""
     d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
     return (
         d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3,
@@ -124,7 +124,7 @@ def coriolis(machine: Machine, q, qd) -> np.ndarray:
     s_a = k_a * sin2 + k_b * sin23
     s_b = k_b * sin23 + k_c * sin3
     s_c = k_c * sin3
-    # Spec section 2
+    # docs/basis.md §2
     h1 = (
         -2.0 * s_a * w1 * w2
         - 2.0 * s_b * w1 * w3
@@ -158,7 +158,7 @@ def gravity(machine: Machine, q) -> np.ndarray:
     c1, c2, c3 = machine.com_distance
     g = machine.gravity
     cos_phi = np.cos(np.cumsum(q))
-    # Spec section 2
+    # docs/basis.md §2
     g3 = g * m3 * c3 * cos_phi[2]
     g2 = g * (m2 * c2 + m3 * l2) * cos_phi[1] + g3
     g1 = g * (m1 * c1 + (m2 + m3) * l1) * cos_phi[0] + g2

@@ -2,11 +2,11 @@
 fixed ground.
 
 ``F_e = K_e (X - X_e) + B_e (Xd - Xd_e)`` per axis (x, y) of the vertical plane, with F_e the force
-the *tip exerts on the environment* (spec section 6): pressing into the ground (X below X_e) gives
-F_e < 0, and in the dynamics the joint torque ``J_xy^T F_e`` enters with a minus sign. Stiffness and
-damping of each axis are ``a + b sin(omega t)`` (:class:`Sinusoid`), which covers the paper's
-constant x axis and its time-varying y axis. The paper's law is bilateral (the surface can pull the
-tip back); the unilateral option clips each axis to ``min(F_e_i, 0)`` (spec section 6).
+the *tip exerts on the environment* (docs/basis.md §6.1): pressing into the ground (X below X_e)
+gives F_e < 0, and in the dynamics the joint torque ``J_xy^T F_e`` enters with a minus sign.
+Stiffness and damping of each axis are ``a + b sin(omega t)`` (:class:`Sinusoid`), which covers the
+paper's constant x axis and its time-varying y axis. The paper's law is bilateral (the surface can
+pull the tip back); the unilateral option clips each axis to ``min(F_e_i, 0)`` (docs/basis.md §6.1).
 
 :class:`FixedGround` is not in the paper: a terrain profile (a polyline in the world frame, ground
 below it) that does not move with the reference; the tip penetrating it meets a unilateral normal
@@ -232,7 +232,7 @@ class SpringDamper:
 
 @dataclass(frozen=True)
 class FreeSpace:
-    """No contact: the tip moves in air (the stroke step tests of spec section 8)."""
+    """No contact: the tip moves in air (the stroke step tests of docs/basis.md §8.2)."""
 
     def force(self, t: float, x, xdot, x_env, xdot_env) -> np.ndarray:
         """Zero force, shape (2,)."""

@@ -1,6 +1,6 @@
 """Valves, spools and cylinders of the three joints: the nonlinear model and its linearised view.
 
-Paper Eqs. (5)-(14) as read by the spec (section 1). The simulation uses the nonlinear two-chamber
+Paper Eqs. (5)-(14) as read by docs/basis.md §1. The simulation uses the nonlinear two-chamber
 model: a critical-centre four-way valve with a smooth square-root orifice feeds the head chamber
 (p1, area A1) and drains the rod chamber (p2, area A2) of each cylinder; the chambers obey
 continuity with the compressibility beta and the cross-piston leakage C_tp (p1 - p2). The paper's
@@ -17,12 +17,13 @@ Corrections of the paper [C] and assumptions [A] (see ``docs/parts/hydraulics_en
 - [A] The spring term K_s of Eq. (9) is zero (no elastic element acts on the rod).
 - [A] K_u = K_a K_v folds the amplifier of Eq. (5) into the spool gain of Eq. (10); the spool
   position is normalised so that |x_v| = 1 is the full opening, saturated inside the valve.
-- [A] The static hold: with leakage, the null-spool pressures of spec section 4.6 are not an
+- [A] The static hold: with leakage, the null-spool pressures of docs/basis.md §4.6 are not an
   equilibrium. :func:`holding_state` gives the true one, with the small spool opening that feeds
   the leakage (see its docstring).
-- [C] The DC gain of G(s): the spec's numerator K_q K_u / A_p with the metering-edge gain K_q does
-  not give its own steady velocity gain K_q K_u / A1; G(s) here uses the load-flow gain
-  K_qL = K_q A_p / A_in (A_in the meter-in area) so that s G(s) -> K_vel as s -> 0.
+- [C] The DC gain of G(s): the numerator K_q K_u / A_p of docs/basis.md §1.6, with the
+  metering-edge gain K_q, does not give its own steady velocity gain K_q K_u / A1; G(s) here uses
+  the load-flow gain K_qL = K_q A_p / A_in (A_in the meter-in area) so that s G(s) -> K_vel as
+  s -> 0.
 """
 
 from __future__ import annotations
@@ -73,7 +74,9 @@ def orifice(dp, p_lin):
 
 
 def valve_flows(machine: Machine, spool, p1, p2):
-    """Port flows of the critical-centre four-way valves (spec section 1, Eq. 6 before linearising).
+    """Port flows of the critical-centre four-way valves (Eq. 6 before linearising).
+
+    The valve of docs/basis.md §1.3.
 
     Parameters
     ----------
@@ -96,10 +99,10 @@ def valve_flows(machine: Machine, spool, p1, p2):
     -----
     A positive spool connects supply to the head and the rod to tank, a negative one the reverse;
     the edge to tank (the meter-out edge) has ``meter_out_ratio`` r times the coefficient of the
-    edge from supply (r = 1: the spec's symmetric valve; r < 1 throttles the outflow, as mobile
-    valves do against over-running loads); zero spool closes both ports (critical centre, no valve leakage: the valve's null flow-pressure
-    gain is lumped into the cylinder's C_tp). A chamber above supply (or below tank) drives flow
-    backwards through its edge; f keeps the sign.
+    edge from supply (r = 1: the symmetric valve of docs/basis.md §1.3; r < 1 throttles the outflow,
+    as mobile valves do against over-running loads); zero spool closes both ports (critical centre,
+    no valve leakage: the valve's null flow-pressure gain is lumped into the cylinder's C_tp). A
+    chamber above supply (or below tank) drives flow backwards through its edge; f keeps the sign.
     """
     x = np.clip(np.asarray(spool, dtype=float), -1.0, 1.0)
     p1 = np.asarray(p1, dtype=float)
@@ -148,7 +151,7 @@ def spool_acceleration(machine: Machine, spool, spool_rate, u):
 
 # ------------------------------------------------------------------------------------- cylinder
 def chamber_volumes(machine: Machine, x_p):
-    """Oil volumes of the head and rod chambers including hoses (spec section 1).
+    """Oil volumes of the head and rod chambers including hoses (docs/basis.md §1.2).
 
     Parameters
     ----------
@@ -174,7 +177,8 @@ def pressure_rates(machine: Machine, x_p, xp_dot, p1, p2, q1, q2):
 
     ``p1' = beta / V1 (Q1 - A1 xd_p - C_tp (p1 - p2))``,
     ``p2' = beta / V2 (-Q2 + A2 xd_p + C_tp (p1 - p2))``; a rate is set to zero where the pressure
-    is at or below ``minimum_pressure`` and still falling (the cavitation floor, spec section 1).
+    is at or below ``minimum_pressure`` and still falling (the cavitation floor,
+    docs/basis.md §1.2).
 
     Parameters
     ----------
@@ -279,7 +283,9 @@ def _check_pressures(machine: Machine, context: str, force, checks) -> None:
 
 
 def holding_pressures(machine: Machine, force, direction: Direction | str = Direction.EXTEND):
-    """Chamber pressures at a null valve approached from steady motion without leakage (spec 4.6).
+    """Chamber pressures at a null valve approached from steady motion without leakage.
+
+    These are the rest pressures of docs/basis.md §4.6.
 
     In steady motion the two metering edges pass the flows the piston displaces, in the area ratio
     ``Q2 / Q1 = A2 / A1 = alpha``. With ``Q = K_v x_v sqrt(dp)`` this fixes the ratio of the edge
@@ -287,7 +293,7 @@ def holding_pressures(machine: Machine, force, direction: Direction | str = Dire
 
     With a meter-out ratio r (the edge to tank r times the edge from supply, see
     :func:`valve_flows`) read ``alpha / r`` for alpha when extending and ``alpha r`` when
-    retracting; the spec's valve has r = 1.
+    retracting; the valve of docs/basis.md §1.3 has r = 1.
 
     - extending, ``sqrt(p2 - p_t) = alpha sqrt(p_s - p1)``:
       ``p1 = (F + A2 p_t + A2 alpha^2 p_s) / (A1 + A2 alpha^2)``, ``p2 = p_t + alpha^2 (p_s - p1)``;
@@ -320,7 +326,7 @@ def holding_pressures(machine: Machine, force, direction: Direction | str = Dire
 
     Notes
     -----
-    These are the spec's formulas: they use the pure square root (not the smooth f of
+    These are the formulas of docs/basis.md §4.6: they use the pure square root (not the smooth f of
     :func:`orifice`, which differs by ``(1 + p_lin / dp)^-1/2``, under 0.4 % here) and they ignore
     leakage. With leakage C_tp they are *not* an equilibrium of :func:`pressure_rates` at zero spool:
     C_tp (p1 - p2) keeps flowing. See :func:`holding_state` for the true equilibrium.
@@ -332,12 +338,12 @@ def holding_pressures(machine: Machine, force, direction: Direction | str = Dire
     r = machine.meter_out_ratio
     if direction is Direction.EXTEND:
         alpha2 = (a2 / (a1 * r)) ** 2  # sqrt(p2 - p_t) r = alpha sqrt(p_s - p1): Q2/Q1 = alpha
-        # Spec 4.6, extension branch
+        # docs/basis.md §4.6, extension branch
         p1 = (force + a2 * pt + a2 * alpha2 * ps) / (a1 + a2 * alpha2)
         p2 = pt + alpha2 * (ps - p1)
         top1, top2 = machine.supply_pressure, machine.relief_pressure  # p1 meters in
     else:
-        # Spec 4.6, retraction branch
+        # docs/basis.md §4.6, retraction branch
         alpha2 = (a2 * r / a1) ** 2  # sqrt(p1 - p_t) r alpha = sqrt(p_s - p2)
         p2 = (a1 * pt + a1 * ps / alpha2 - force) / (a2 + a1 / alpha2)
         p1 = pt + (ps - p2) / alpha2
@@ -367,7 +373,7 @@ def holding_pressures_for_pose(machine: Machine, q, direction: Direction | str =
     Returns
     -------
     p1, p2 : numpy.ndarray, shape (3,)
-        [Pa]; the spec's initial pressures (section 7) for ``direction = "extend"``.
+        [Pa]; the initial pressures of docs/basis.md §7.2 for ``direction = "extend"``.
     """
     return holding_pressures(machine, static_force(machine, q), direction)
 
@@ -389,10 +395,11 @@ def holding_state_for_force(machine: Machine, force) -> HoldingState:
     At rest (xd_p = 0) the leakage C_tp (p1 - p2) crosses the piston. A critical-centre valve at
     exact null passes no flow, so ``p1' = p2' = 0`` needs ``p1 = p2``, which holds only
     ``F = (A1 - A2) p`` with ``p >= p_min``: impossible for a cylinder in tension (the arm at the
-    spec's start pose, F = -28.5 kN) or unloaded (the bucket hanging vertically). The equilibrium
-    that always exists has the spool slightly open, feeding the leakage into one chamber and
-    taking the same flow from the other. Equal flows through the two metering edges mean equal
-    pressure drops (f is strictly increasing), ``p_s - p1 = p2 - p_t`` for either spool sign, so
+    start pose of docs/basis.md §7.2, F = -28.5 kN) or unloaded (the bucket hanging vertically).
+    The equilibrium that always exists has the spool slightly open, feeding the leakage into one
+    chamber and taking the same flow from the other. Equal flows through the two metering edges
+    mean equal pressure drops (f is strictly increasing), ``p_s - p1 = p2 - p_t`` for either spool
+    sign, so
 
     ``p1 = (F + A2 (p_s + p_t)) / (A1 + A2)``, ``p2 = p_s + p_t - p1``,
     ``x_v = C_tp (p1 - p2) / (K_v f(p_s - p1))`` (or ``f(p1 - p_t)`` when p1 < p2).
@@ -568,7 +575,7 @@ def hydraulic_frequency(area_head, area_rod, v1, v2, bulk_modulus, mass):
 
 @dataclass(frozen=True)
 class Linearisation:
-    """Linear valve-cylinder model of one joint at rest at a pose (spec section 1, Eqs. 6-14).
+    """Linear valve-cylinder model of one joint at rest at a pose (docs/basis.md §1.6, Eqs. 6-14).
 
     Pressure gains are per unit of normalised spool, so K_q is in [m^3/s].
     """
@@ -576,14 +583,14 @@ class Linearisation:
     joint: int  # 0 boom, 1 arm, 2 bucket
     direction: Direction  # side the operating point is approached from; K_q, p1, p2 belong to it
     force: float  # static cylinder force G/r [N]
-    p1: float  # head pressure at the operating point [Pa] (spec 4.6 limit for ``direction``)
+    p1: float  # head pressure at the operating point [Pa], the rest limit of docs/basis.md §4.6
     p2: float  # rod pressure [Pa]
     stroke: float  # x_p [m]
     v1: float  # head-chamber volume [m^3]
     v2: float  # rod-chamber volume [m^3]
     area_head: float  # A1 [m^2]
     area_rod: float  # A2 [m^2]
-    K_q: float  # meter-in edge flow gain K_v sqrt(p_s - p_in) [m^3/s], spec section 1
+    K_q: float  # meter-in edge flow gain K_v sqrt(p_s - p_in) [m^3/s], docs/basis.md §1.6
     K_qL: float  # load-flow gain (Q1 + Q2)/2 per spool = K_q A_p / A_in [m^3/s]
     K_c: float  # valve flow-pressure gain at null, 0 for a critical centre [m^3/(s Pa)]
     K_ce: float  # K_c + C_tp [m^3/(s Pa)]
@@ -593,7 +600,7 @@ class Linearisation:
     M_eq: float  # D_ii / r_i^2, joint inertia reflected to the rod [kg]
     omega_h: float  # two-chamber hydraulic natural frequency [rad/s]
     omega_h_eq12: float  # Eq. (12)'s A_p sqrt(4 beta / (V_e M_eq)), for comparison [rad/s]
-    zeta_h: float  # spec section 1 [-]
+    zeta_h: float  # docs/basis.md §1.6 [-]
     omega_v: float  # spool natural frequency [rad/s]
     zeta_v: float  # spool damping [-]
     K_u: float  # spool per volt [1/V]
@@ -634,8 +641,8 @@ def linearise(
     q : array_like, shape (3,)
         Joint angles [rad]; the other joints only set the load and the inertia D_ii.
     direction : Direction or {"extend", "retract"}
-        Which metering edge the flow gain K_q belongs to; the operating pressures are the spec 4.6
-        limits from that side (:func:`holding_pressures`).
+        Which metering edge the flow gain K_q belongs to; the operating pressures are the limits
+        of docs/basis.md §4.6 from that side (:func:`holding_pressures`).
 
     Returns
     -------
@@ -643,9 +650,9 @@ def linearise(
 
     Notes
     -----
-    K_q uses the pure square root of spec section 1. K_vel_extend and K_vel_retract are the steady
-    gains of each direction, each at its own steady pressures; the spec's section 9 "retracting"
-    numbers instead evaluate sqrt(p_s - p2) at the *extension* state (see the docs).
+    K_q uses the pure square root of docs/basis.md §1.6. K_vel_extend and K_vel_retract are the
+    steady gains of each direction, each at its own steady pressures; the "retracting" numbers of
+    docs/basis.md §9.5 instead evaluate sqrt(p_s - p2) at the *extension* state (see the docs).
     """
     i = _joint_index(joint)
     direction = Direction(direction)

@@ -1,14 +1,14 @@
 """Kinematics of the boom-arm-bucket chain: tip pose, its inverse, the Jacobian and its rate.
 
-Planar frame of the spec (section 0): origin at the boom-foot pin, x forward, y up (the paper's z).
+Planar frame of docs/basis.md §0: origin at the boom-foot pin, x forward, y up (the paper's z).
 Joint angles ``q = (theta1, theta2, theta3)`` [rad]: theta1 is the boom angle from the horizontal,
 theta2 and theta3 are relative angles (arm to boom, bucket to arm), counter-clockwise positive. The
 absolute link angles are ``phi1 = theta1``, ``phi2 = theta1 + theta2`` and
 ``phi3 = gamma = theta1 + theta2 + theta3``. The arm works elbow-up, ``theta2 < 0``. The tip is the
 bucket tip, ``l3`` from the bucket pin on the bucket axis.
 
-Equations: paper Eqs. (1)-(2) with the spec's correction [C] of Eq. (1); spec section 3 for the
-inverse, the Jacobian and its time derivative.
+Equations: paper Eqs. (1)-(2) with the correction [C] of Eq. (1) in docs/basis.md §0;
+docs/basis.md §3 for the inverse, the Jacobian and its time derivative.
 """
 
 from __future__ import annotations
@@ -95,8 +95,8 @@ def forward_3d(machine: Machine, swing: float, q) -> np.ndarray:
 
     Notes
     -----
-    Follows the spec's correction [C] of Eq. (1): the paper's y line has ``sin`` of the link angles
-    inside the bracket; the horizontal reach is a sum of cosines, so
+    Follows the correction [C] of Eq. (1) in docs/basis.md §0: the paper's y line has ``sin`` of the
+    link angles inside the bracket; the horizontal reach is a sum of cosines, so
     ``y = sin(theta0) [l1 cos(phi1) + l2 cos(phi2) + l3 cos(phi3)]``.
     """
     q = _joint_vector(q, "q")
@@ -180,7 +180,7 @@ def jacobian(machine: Machine, q) -> np.ndarray:
     q = _joint_vector(q, "q")
     phi = _link_angles(q)
     l = machine.link_length
-    # Spec section 3. Column j collects the links from j outwards: reverse cumulative sums.
+    # docs/basis.md §3. Column j collects the links from j outwards: reverse cumulative sums.
     ls = (l * np.sin(phi))[::-1].cumsum()[::-1]
     lc = (l * np.cos(phi))[::-1].cumsum()[::-1]
     return np.array([-ls, lc, np.ones(3)])
@@ -209,7 +209,7 @@ def jacobian_dot(machine: Machine, q, qd) -> np.ndarray:
     phi = _link_angles(q)
     phid = np.cumsum(qd)  # (phi1dot, phi2dot, phi3dot)
     l = machine.link_length
-    # Spec section 3: l_i s_i -> l_i c_i phidot_i and l_i c_i -> -l_i s_i phidot_i
+    # docs/basis.md §3: l_i s_i -> l_i c_i phidot_i and l_i c_i -> -l_i s_i phidot_i
     lc = (l * np.cos(phi) * phid)[::-1].cumsum()[::-1]
     ls = (l * np.sin(phi) * phid)[::-1].cumsum()[::-1]
     return np.array([-lc, -ls, np.zeros(3)])

@@ -1,7 +1,7 @@
 """Cylinder linkages: joint angle <-> cylinder length, and the moment arm r = dL/dtheta.
 
-The paper leaves the linkages implicit; the geometry is the spec's section 1 ("Cylinder geometry and
-moment arms"). Boom and arm cylinders close a triangle with their joint,
+The paper leaves the linkages implicit; the geometry is that of docs/basis.md §1.7 ("Cylinder
+geometry and moment arms"). Boom and arm cylinders close a triangle with their joint,
 ``L = sqrt(a^2 + b^2 - 2ab cos(psi))``, ``psi = sigma*theta + phi``. The bucket cylinder drives the
 bucket through a four-bar (rocker M-N, link N-K) in the arm frame (origin J2, u toward
 J3 = (l2, 0)).

@@ -58,7 +58,8 @@ _OPTIONAL_JOINT_KEYS: dict[str, tuple[str, bool, float, str]] = {
         "dimensionless",
         True,
         1.0,
-        "[A] default 1: equal metering edges, the spec's critical-centre valve (section 1)",
+        "[A] equal metering edges, the critical-centre valve of docs/basis.md §1.3; below 1 "
+        "throttles the outflow",
     ),
 }
 _TRIANGLE_KEYS: dict[str, tuple[str, bool]] = {
@@ -157,7 +158,7 @@ class Machine:
 
     name: str
     gravity: float  # [m/s^2], along -y
-    # links (Eq. 2, spec section 2)
+    # links (Eq. 2, docs/basis.md §2)
     link_length: np.ndarray  # (3,) l_i [m]
     link_mass: np.ndarray  # (3,) m_i [kg]
     com_distance: np.ndarray  # (3,) c_i, joint i to centre of mass on the link axis [m]

@@ -1,6 +1,6 @@
 """Reproduce the paper's Section 4: run every scenario it needs, judge its claims, write the figures.
 
-``reproduce(out_dir)`` runs (spec section 8):
+``reproduce(out_dir)`` runs (docs/basis.md §8):
 
 * ``paper-levelling`` with contour compensation (W1 = 0.2, W2 = 0.3) and without it;
 * the W sweep of claim 2: the same run with W scaled by 0, 1, 2 and 5 (scale 0 *is* the run
@@ -51,18 +51,19 @@ from excavsim.sim.result import Result
 
 Progress = Callable[[str, float], None]
 
-# --- Thresholds and windows (spec section 8), fixed before looking at any result ---------------
+# --- Thresholds and windows (docs/basis.md §8), fixed before looking at any result ---------------
 
 #: The paper's contour compensation factors (Section 4) [-].
 PAPER_WEIGHTS = (0.2, 0.3)
-#: Scale factors of the W sweep (spec section 8, claim 2) [-].
+#: Scale factors of the W sweep (docs/basis.md §8.3, claim 2) [-].
 WEIGHT_SCALES = (0.0, 1.0, 2.0, 5.0)
-#: Servo-stiffness study of claim 2 (spec section 8: "the effect only shows when the stroke servo
-#: lags"): K_p and K_i of every cylinder scaled by these factors, with and without compensation.
+#: Servo-stiffness study of claim 2 (docs/basis.md §8.3: "The effect can only show where the stroke
+#: servos lag the reference"): K_p and K_i of every cylinder scaled by these factors, with and
+#: without compensation.
 SERVO_GAIN_SCALES = (1.0, 0.5, 0.25)
-#: The spec's stroke-servo gains (section 9) that SERVO_GAIN_SCALES scale [V/m], [V/(m s)].
-SPEC_PROPORTIONAL_GAIN = (100.0, 160.0, 200.0)
-SPEC_INTEGRAL_GAIN = (800.0, 2560.0, 3200.0)
+#: The stroke-servo gains of docs/basis.md §9.6 that SERVO_GAIN_SCALES scale [V/m], [V/(m s)].
+BASIS_PROPORTIONAL_GAIN = (100.0, 160.0, 200.0)
+BASIS_INTEGRAL_GAIN = (800.0, 2560.0, 3200.0)
 
 
 # Quick mode (CI): the path motion runs over [0.5, 2.5] s on the first quarter of the line, so the
@@ -139,9 +140,9 @@ def plan(quick: bool = False) -> list[RunSpec]:
         gains = (
             (
                 "controller.servo.proportional_gain",
-                tuple(scale * g for g in SPEC_PROPORTIONAL_GAIN),
+                tuple(scale * g for g in BASIS_PROPORTIONAL_GAIN),
             ),
-            ("controller.servo.integral_gain", tuple(scale * g for g in SPEC_INTEGRAL_GAIN)),
+            ("controller.servo.integral_gain", tuple(scale * g for g in BASIS_INTEGRAL_GAIN)),
         )
         for on in (True, False):
             runs.append(
@@ -201,7 +202,7 @@ def _quick_changes(scenario, kind: RunKind) -> list[tuple[str, object]]:
 
 
 def build_scenario(spec: RunSpec, quick: bool):
-    """The scenario object of one run (built-in, the spec's changes, then the quick shortening)."""
+    """The scenario object of one run (built-in, the run's changes, then the quick shortening)."""
     from excavsim.config.scenario import load_scenario
 
     scenario = load_scenario(spec.scenario)
@@ -431,8 +432,8 @@ def contour_compensation_claim(
             f"largest |contour error| {without['contour_error_max_abs_mm']:.3g} mm at "
             f"t = {without['contour_error_max_abs_time_s']:.3g} s). The servo lags its command "
             f"by only {without['servo_contour_error_rms_mm']:.3g} mm RMS across the path: that is "
-            f"all the compensation acts on (it is measured against the command, spec 4.4), and "
-            f"with compensation this servo error is "
+            f"all the compensation acts on (it is measured against the command, "
+            f"docs/basis.md §4.4), and with compensation this servo error is "
             f"{with_c['servo_contour_error_rms_mm']:.3g} mm. Compensation changes the RMS contour "
             f"error by {c_w - c_wo:+.3g} mm ({c_wo:.3g} -> {c_w:.3g} mm) and the RMS "
             f"tracking-error norm by {e_w['norm'] - e_wo['norm']:+.3g} mm ({e_wo['norm']:.3g} -> "

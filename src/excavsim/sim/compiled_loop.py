@@ -284,7 +284,7 @@ def _valve_feedforward(P, force, rate, out):
 
 @_jit
 def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
-    """Eq. (15) written in full (spec section 5), with anti-windup and saturation."""
+    """Eq. (15) written in full (docs/basis.md §5), with anti-windup and saturation."""
     delta = C[PERIOD]
     u_max = C[U_MAX]
     primed = S[S_PRIMED] != 0.0

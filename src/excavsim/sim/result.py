@@ -67,7 +67,7 @@ class Result:
         return np.array([float(self.signals[c][index]) for c in STATE_COLUMNS])
 
     def metrics(self) -> dict:
-        """The run's metrics (spec section 8) on its scenario's scoring windows.
+        """The run's metrics (docs/basis.md §8) on its scenario's scoring windows.
 
         Levelling runs: RMS contour error, RMS tracking error per axis and norm, force error mean
         and RMS, stroke RMS errors; stroke-step runs: settling times (2 %, 5 %) and overshoot.

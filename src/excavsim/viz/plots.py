@@ -12,11 +12,11 @@ change from the initial stroke, in mm. Scoring windows are shaded grey: the pape
 theirs as arguments (the paper's by default), :func:`overview` shades the run's own
 (``result.meta["windows"]``, what its metrics are scored on).
 
-Force figures and the two architectures: in the ``paper`` architecture (spec Mode B) the force loop
-closes on a rigid-body reference model, and the force the claim is judged on is the *model's*
-(``model_force_*``); the machine's own contact force (``force_*``) is drawn beside it, because the
-hydraulic machine only tracks the model's motion. In the ``hydraulic`` architecture (Mode A) the
-force loop closes through the machine and its own force is the one shown.
+Force figures and the two architectures: in the ``paper`` architecture (Mode B of
+docs/basis.md §4.8) the force loop closes on a rigid-body reference model, and the force the claim
+is judged on is the *model's* (``model_force_*``); the machine's own contact force (``force_*``) is
+drawn beside it, because the hydraulic machine only tracks the model's motion. In the ``hydraulic``
+architecture (Mode A) the force loop closes through the machine and its own force is the one shown.
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ from excavsim.analysis import metrics
 from excavsim.analysis.scoring import FULL_WINDOWS, stroke_step_of, windows_of
 from excavsim.sim.result import Result
 
-#: The paper's window of the contour and tracking errors [s] (spec section 8), (1.0, 8.5).
+#: The paper's window of the contour and tracking errors [s] (docs/basis.md §8.1), (1.0, 8.5).
 TRACKING_WINDOW = FULL_WINDOWS.tracking
-#: The paper's window of the force errors [s] (spec sections 6 and 8), (2.0, 8.0).
+#: The paper's window of the force errors [s] (docs/basis.md §6.2 and §8.1), (2.0, 8.0).
 FORCE_WINDOW = FULL_WINDOWS.force
-#: Band of the settling time drawn on the stroke-step figures [-] (spec section 8: 2 %).
+#: Band of the settling time drawn on the stroke-step figures [-] (docs/basis.md §8.2: 2 %).
 SETTLING_BAND = 0.02
 
 _MM = 1e3  # m -> mm
