@@ -116,7 +116,7 @@ def test_exports_round_trip(tmp_path):
         np.testing.assert_array_equal(getattr(mat["signals"], name), result[name])
         assert getattr(mat["units"], name) == result.units[name]
     assert mat["meta"].scenario == "step-boom"
-    assert not list(tmp_path.glob("*.part"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.mat", "run.parquet"]
 
 
 def test_an_export_that_fails_leaves_no_file(tmp_path, monkeypatch):

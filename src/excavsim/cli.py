@@ -27,7 +27,6 @@ from __future__ import annotations
 import enum
 import json
 import math
-import os
 import sys
 import warnings
 from contextlib import contextmanager
@@ -47,6 +46,8 @@ from rich.progress import (
 )
 from rich.table import Table
 from rich.text import Text
+
+from excavsim.files.atomic import write_text_atomic
 
 app = typer.Typer(
     name="excavsim",
@@ -171,12 +172,7 @@ def reproduce(
 
 
 def _write_json(path: Path, data: object) -> None:
-    tmp = path.with_name(f".{path.name}.part")
-    try:
-        tmp.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    write_text_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 def _metric_rows(m: dict) -> list[tuple[str, str]]:

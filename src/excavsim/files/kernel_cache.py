@@ -15,6 +15,8 @@ import hashlib
 import os
 from pathlib import Path
 
+from excavsim.files.atomic import write_text_atomic
+
 PACKAGE = Path(__file__).resolve().parents[1]
 STAMP = PACKAGE / "__pycache__" / "kernel-sources.sha256"
 
@@ -44,9 +46,8 @@ def refresh(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
                     if folder == package or "excavsim" in cached.parts:
                         cached.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
-        tmp = stamp.with_name(f"{stamp.name}.{os.getpid()}.tmp")
-        tmp.write_text(current)
-        os.replace(tmp, stamp)
+        # no fsync: a stamp lost in a crash only means one more clean-up
+        write_text_atomic(stamp, current, fsync=False)
         return True
     except OSError:  # a read-only install: numba's own per-file check is all there is
         return False

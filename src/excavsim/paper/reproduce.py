@@ -28,7 +28,6 @@ import dataclasses
 import enum
 import json
 import math
-import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -45,6 +44,7 @@ from excavsim.analysis.scoring import (
     force_axis_verdicts,
     run_metrics,
 )
+from excavsim.files.atomic import write_all_atomic
 from excavsim.files.jsonable import jsonable
 from excavsim.sim.backend import Backend, default_backend
 from excavsim.sim.result import Result
@@ -790,20 +790,7 @@ def _pair(values) -> str:
 def _write_all(out_dir: Path, writers: Mapping[str, Callable[[Path], None]]) -> list[Path]:
     """Write every file to a temporary name, then rename them all: all files or none."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    temps: dict[str, Path] = {}
-    try:
-        for name, write in writers.items():
-            tmp = out_dir / f".{name}.part"
-            temps[name] = tmp
-            write(tmp)
-        paths = []
-        for name, tmp in temps.items():
-            os.replace(tmp, out_dir / name)
-            paths.append(out_dir / name)
-        return paths
-    finally:
-        for tmp in temps.values():
-            tmp.unlink(missing_ok=True)
+    return write_all_atomic({out_dir / name: write for name, write in writers.items()})
 
 
 def _figure_writer(fig):

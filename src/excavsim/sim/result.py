@@ -8,7 +8,6 @@ name first and renamed, so an interrupted export leaves no half-written file.
 from __future__ import annotations
 
 import csv
-import os
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -17,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from excavsim.files.atomic import write_atomic
 from excavsim.model.plant_state import STATE_COLUMNS
 from excavsim.model.valid_range import Stop
 
@@ -94,7 +94,7 @@ class Result:
                 w.writerow([f"{n} [{units[n]}]" for n in names])
                 w.writerows(np.column_stack(cols).tolist())
 
-        return _write_atomic(path, write)
+        return write_atomic(path, write)
 
     def to_parquet(self, path: str | Path) -> Path:
         """Write all signals as a Parquet table; units go into the column metadata."""
@@ -107,7 +107,7 @@ class Result:
         table = pa.Table.from_arrays(
             [pa.array(np.asarray(c, dtype=float)) for c in cols], schema=pa.schema(fields)
         )
-        return _write_atomic(path, lambda tmp: pq.write_table(table, tmp))
+        return write_atomic(path, lambda tmp: pq.write_table(table, tmp))
 
     def to_mat(self, path: str | Path) -> Path:
         """Write all signals as a MATLAB .mat file (v5, ``load('signals.mat')`` in MATLAB/Octave).
@@ -128,7 +128,7 @@ class Result:
         for name in content["signals"]:
             if not _MATLAB_NAME.fullmatch(name):
                 raise ValueError(f"signal {name!r}: not a MATLAB field name")
-        return _write_atomic(
+        return write_atomic(
             path,
             lambda tmp: savemat(
                 tmp, content, appendmat=False, oned_as="column", long_field_names=True
@@ -137,15 +137,3 @@ class Result:
 
 
 _MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}")
-
-
-def _write_atomic(path: str | Path, write) -> Path:
-    """``write(tmp)`` to a temporary name beside ``path``, then rename; no half-written file."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".part")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path

@@ -11,9 +11,7 @@ chunks. When every run is in, the chunks are merged, sorted by ``run_id``, into 
 from __future__ import annotations
 
 import json
-import os
 import shutil
-import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +19,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from excavsim.files.atomic import TEMPORARY_GLOB, write_atomic, write_text_atomic
 from excavsim.study.variation import SweepError
 
 MANIFEST_KEY = b"excavsim.sweep"
@@ -74,13 +73,8 @@ def manifest_of(table: pa.Table) -> dict | None:
     return None if raw is None else json.loads(raw)
 
 
-def _write_atomic(table: pa.Table, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    try:
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+def _write_table(table: pa.Table, path: Path) -> None:
+    write_atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def concat(tables: Iterable[pa.Table]) -> pa.Table:
@@ -158,10 +152,8 @@ class ChunkStore:
         self.parts.mkdir(exist_ok=True)
         path = self.parts / "sweep.json"
         if not path.exists():
-            tmp = path.with_name(".sweep.json.tmp")
-            tmp.write_text(json.dumps(self.manifest, indent=2) + "\n", encoding="utf-8")
-            os.replace(tmp, path)
-        for stale in self.parts.glob(".*.tmp"):  # a chunk cut off mid-write
+            write_text_atomic(path, json.dumps(self.manifest, indent=2) + "\n")
+        for stale in self.parts.glob(TEMPORARY_GLOB):  # a chunk cut off mid-write
             stale.unlink(missing_ok=True)
 
     def _chunk_files(self) -> list[Path]:
@@ -182,7 +174,7 @@ class ChunkStore:
         """Write one chunk of rows under the next free part number; returns its path."""
         path = self.parts / f"part-{self._next_part:05d}.parquet"
         table = rows_to_table(rows)
-        _write_atomic(table, path)
+        _write_table(table, path)
         self._next_part += 1
         self._written.append(table)
         return path
@@ -197,6 +189,6 @@ class ChunkStore:
             if len(set(ids)) != len(ids):
                 raise SweepError(f"{self.parts}: a run id appears twice; remove the folder")
             table = with_metadata(table, self.manifest, units)
-            _write_atomic(table, self.out)
+            _write_table(table, self.out)
             shutil.rmtree(self.parts, ignore_errors=True)
         return table

@@ -22,7 +22,6 @@ force loop closes through the machine and its own force is the one shown.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -34,6 +33,7 @@ from matplotlib.figure import Figure
 
 from excavsim.analysis import metrics
 from excavsim.analysis.scoring import FULL_WINDOWS, stroke_step_of, windows_of
+from excavsim.files.atomic import write_atomic
 from excavsim.sim.result import Result
 
 #: The paper's window of the contour and tracking errors [s] (spec section 8), (1.0, 8.5).
@@ -67,13 +67,7 @@ def save(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
-    tmp = path.with_name(f".{path.name}.part")
-    try:
-        fig.savefig(tmp, format=fmt, dpi=dpi)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
 
 
 def _scenario(result: Result) -> str:
