@@ -548,3 +548,64 @@ def test_stroke_check_remembers_only_passing_geometries(paper):
     for _ in range(2):
         with pytest.raises(MachineError, match="boom: the cylinder geometry gives stroke"):
             paper.replace(link_mass=paper.link_mass * 1.3, stroke_max=bad)
+
+
+# ------------------------------------------------------------- FIELDS: the file <-> field map
+def _file_entries(data: dict, prefix: str = ""):
+    for key, value in data.items():
+        if isinstance(value, dict) and "value" in value:
+            yield prefix + key, value
+        elif isinstance(value, dict):
+            yield from _file_entries(value, f"{prefix}{key}.")
+
+
+def test_fields_describe_every_machine_field_once():
+    import dataclasses
+
+    from excavsim.model.machine import FIELDS
+
+    given = [f.name for f in dataclasses.fields(Machine) if f.init]
+    assert sorted(FIELDS) == sorted(set(given) - {"name", "sources"})
+
+
+def test_every_file_key_is_one_element_of_one_field(paper):
+    """paper.toml holds every key of FIELDS, and each loads into its field's element in SI."""
+    from excavsim.files.units import to_si
+    from excavsim.model.machine import FIELD_OF_KEY, FIELDS, file_key
+
+    entries = dict(_file_entries(_PAPER_DATA))
+    assert set(entries) == set(FIELD_OF_KEY)
+    for key, entry in entries.items():
+        name, i = FIELD_OF_KEY[key]
+        assert file_key(name, i) == key
+        value = np.atleast_1d(getattr(paper, name))[i]
+        si = to_si(FIELDS[name].kind, entry["value"], entry["unit"])
+        assert value == si, key
+        assert np.shape(getattr(paper, name)) == FIELDS[name].shape
+
+
+def test_sources_are_keyed_by_the_file_keys(paper, data):
+    from excavsim.model.machine import FIELD_OF_KEY
+
+    assert set(paper.sources) == set(dict(_file_entries(_PAPER_DATA)))
+    for joint in JOINTS:
+        del data[joint]["meter_out_ratio"]  # an optional key left out: its default's reason
+    sources = Machine.from_dict(data).sources
+    assert set(sources) == set(FIELD_OF_KEY)
+    assert sources["bucket.meter_out_ratio"].startswith("[A] default 1")
+
+
+def test_replace_names_the_field_of_a_file_key(paper):
+    with pytest.raises(
+        TypeError, match="'mass' is not a Machine field; .* key 'mass' is link_mass"
+    ):
+        paper.replace(mass=[1.0, 2.0, 3.0])
+    with pytest.raises(TypeError, match="'arm.linkage.pin_a' .* is triangle_pin_a"):
+        paper.replace(**{"arm.linkage.pin_a": 1.0})
+    with pytest.raises(TypeError, match=r"'colour' is not a Machine field$"):
+        paper.replace(colour="red")
+
+
+def test_a_two_key_field_names_the_element_at_fault(paper):
+    with pytest.raises(MachineError, match=r"\(replace\): bucket\.linkage\.base_v: must be finite"):
+        paper.replace(fourbar_base=[0.5, math.nan])

@@ -4,7 +4,8 @@ A machine file (TOML, see ``data/machines/paper.toml``) gives every value as
 ``{ value = ..., unit = "...", source = "..." }`` in the units a person reads (mm, bar, L/min, deg);
 :meth:`Machine.load` converts them to SI once and validates them. Per-joint quantities are arrays of
 shape (3,) ordered boom, arm, bucket. Derived quantities (piston areas, valve coefficient) are
-computed when the object is built, never stored in the file.
+computed when the object is built, never stored in the file. :data:`FIELDS` is the one table
+that says which file key gives which :class:`Machine` field (``mass`` -> ``link_mass``, ...).
 """
 
 from __future__ import annotations
@@ -29,67 +30,179 @@ class MachineError(ValueError):
     """A machine file or value that cannot describe a machine; the message names the field."""
 
 
-# File key -> (quantity kind, must be strictly positive)
-_JOINT_KEYS: dict[str, tuple[str, bool]] = {
-    "link_length": ("length", True),
-    "mass": ("mass", True),
-    "com_distance": ("length", True),
-    "inertia": ("inertia", True),
-    "joint_min": ("angle", False),
-    "joint_max": ("angle", False),
-    "cylinder_count": ("dimensionless", True),
-    "head_diameter": ("length", True),
-    "rod_diameter": ("length", True),
-    "stroke": ("length", True),
-    "rated_flow": ("flow", True),
-    "dead_volume_head": ("volume", True),
-    "dead_volume_rod": ("volume", True),
-    "leakage": ("leakage", False),
-    "viscous_friction": ("damping", False),
-    "coulomb_friction": ("force", False),
-    "friction_velocity": ("velocity", True),
-    "spool_natural_frequency": ("angular_frequency", True),
-    "spool_damping": ("dimensionless", True),
-    "valve_gain": ("per_voltage", True),
+#: The tables of a machine file each kind of field is read from, one per element of the field:
+#: a per-joint field reads the same key in [boom], [arm] and [bucket], a triangle field in
+#: [boom.linkage] and [arm.linkage].
+_SECTION_TABLES: dict[str, tuple[str, ...]] = {
+    "general": ("general",),
+    "hydraulics": ("hydraulics",),
+    "joint": JOINTS,
+    "triangle": tuple(f"{j}.linkage" for j in JOINTS[:2]),
+    "fourbar": ("bucket.linkage",),
+    "linkage": tuple(f"{j}.linkage" for j in JOINTS),
 }
-# Keys a machine file may leave out: (kind, must be positive, default, the default's reason)
-_OPTIONAL_JOINT_KEYS: dict[str, tuple[str, bool, float, str]] = {
-    "meter_out_ratio": (
-        "dimensionless",
-        True,
-        1.0,
-        "[A] default 1: equal metering edges, the spec's critical-centre valve (section 1)",
-    ),
-}
-_TRIANGLE_KEYS: dict[str, tuple[str, bool]] = {
-    "pin_a": ("length", True),
-    "pin_b": ("length", True),
-    "pin_angle": ("angle", False),
-    "direction": ("dimensionless", False),
-    "length_min": ("length", True),
-}
-_FOURBAR_KEYS: dict[str, tuple[str, bool]] = {
-    "base_u": ("length", False),
-    "base_v": ("length", False),
-    "rocker_u": ("length", False),
-    "rocker_v": ("length", False),
-    "crank_length": ("length", True),
-    "crank_angle": ("angle", False),
-    "link_length": ("length", True),
-    "rocker_length": ("length", True),
-    "length_min": ("length", True),
-}
-_GENERAL_KEYS: dict[str, tuple[str, bool]] = {"gravity": ("acceleration", True)}
-_HYDRAULIC_KEYS: dict[str, tuple[str, bool]] = {
-    "bulk_modulus": ("pressure", True),
-    "supply_pressure": ("pressure", True),
-    "tank_pressure": ("pressure", False),
-    "relief_pressure": ("pressure", True),
-    "rated_pressure_drop": ("pressure", True),
-    "orifice_smoothing_pressure": ("pressure", True),
-    "minimum_pressure": ("pressure", True),
-    "max_command": ("voltage", True),
-}
+#: The machine file's tables in the order they are read (joints before their linkages).
+FILE_TABLES: tuple[str, ...] = ("general", "hydraulics", *JOINTS, *_SECTION_TABLES["linkage"])
+
+
+@dataclass(frozen=True)
+class FieldSpec:
+    """Where one :class:`Machine` field comes from in a machine file, and what it must obey.
+
+    ``keys`` are the field's key(s) inside its tables: one key read from each of the section's
+    tables (a per-joint or per-linkage field, one element per table), or, in a single table, one
+    key per element (``fourbar_base`` from ``base_u`` and ``base_v``) or one key (a scalar).
+    """
+
+    section: str  # a key of _SECTION_TABLES
+    keys: tuple[str, ...]
+    kind: str  # the quantity kind: the units a file may use (units.UNITS) and its SI unit
+    rule: str  # POSITIVE "+" (> 0), NON_NEGATIVE "0+" (>= 0), ANY "" (any finite value)
+    meaning: str  # what the value is, for the documentation
+    #: an optional key: (its value in SI when the file leaves it out, the reason recorded as its
+    #: source); None: the key is required
+    default: tuple[float, str] | None = None
+
+    @property
+    def tables(self) -> tuple[str, ...]:
+        return _SECTION_TABLES[self.section]
+
+    @property
+    def file_keys(self) -> tuple[str, ...]:
+        """The dotted file key of each element, in element order (e.g. ``boom.mass``, ...)."""
+        return tuple(f"{table}.{key}" for table in self.tables for key in self.keys)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        n = len(self.file_keys)
+        return (n,) if n > 1 else ()
+
+    @property
+    def elements(self) -> tuple[str, ...]:
+        """What each element of an array field is (``boom``, ``arm``, ...; ``u``, ``v``)."""
+        if len(self.tables) > 1:
+            return tuple(t.split(".")[0] for t in self.tables)
+        return tuple(k.rsplit("_", 1)[-1] for k in self.keys) if len(self.keys) > 1 else ()
+
+
+def _spec(section: str, keys: str, kind: str, rule: str, meaning: str, **kw: Any) -> FieldSpec:
+    return FieldSpec(section, tuple(keys.split()), kind, rule, meaning, **kw)
+
+
+_P, _N, _A = POSITIVE, NON_NEGATIVE, ANY
+#: THE mapping between the machine file and the Machine object: Machine field -> where it is in
+#: the file (section and key(s)), its quantity kind, sign rule and meaning. Machine.from_dict reads
+#: a file through it (in this order; in each table the optional keys first), every Machine (loaded,
+#: built directly or made by Machine.replace) is checked against it, and the messages and the keys
+#: of Machine.sources are its file keys, as are those of a scenario's [machine_overrides] and, with
+#: "machine." in front, a sweep's KEYs. docs/parts/machine_linkage.md shows it as a table
+#: (scripts/machine_fields.py --write; tests/test_docs.py keeps it current).
+FIELDS: Mapping[str, FieldSpec] = MappingProxyType(
+    {
+        "gravity": _spec("general", "gravity", "acceleration", _P, "g, acting along −y"),
+        "bulk_modulus": _spec("hydraulics", "bulk_modulus", "pressure", _P, "β of the oil"),
+        "supply_pressure": _spec("hydraulics", "supply_pressure", "pressure", _P, "p_s"),
+        "tank_pressure": _spec(
+            "hydraulics", "tank_pressure", "pressure", _A, "p_t; below `supply_pressure`"
+        ),
+        "relief_pressure": _spec(
+            "hydraulics",
+            "relief_pressure",
+            "pressure",
+            _P,
+            "above `supply_pressure`; a chamber above it leaves the valid range",
+        ),
+        "rated_pressure_drop": _spec(
+            "hydraulics", "rated_pressure_drop", "pressure", _P, "Δp_N of `rated_flow`"
+        ),
+        "orifice_smoothing_pressure": _spec(
+            "hydraulics", "orifice_smoothing_pressure", "pressure", _P, "p_lin of the orifice law"
+        ),
+        "minimum_pressure": _spec(
+            "hydraulics", "minimum_pressure", "pressure", _P, "p_min, the chamber-pressure floor"
+        ),
+        "max_command": _spec("hydraulics", "max_command", "voltage", _P, "u_max"),
+        "link_length": _spec("joint", "link_length", "length", _P, "l_i (Eq. 2)"),
+        "link_mass": _spec("joint", "mass", "mass", _P, "m_i"),
+        "com_distance": _spec(
+            "joint", "com_distance", "length", _P, "c_i, joint to centre of mass on the link axis"
+        ),
+        "link_inertia": _spec("joint", "inertia", "inertia", _P, "I_i about the centre of mass"),
+        "joint_min": _spec("joint", "joint_min", "angle", _A, "declared joint range, low end"),
+        "joint_max": _spec(
+            "joint", "joint_max", "angle", _A, "declared joint range, high end; above `joint_min`"
+        ),
+        "cylinder_count": _spec(
+            "joint",
+            "cylinder_count",
+            "dimensionless",
+            _P,
+            "n, cylinders in parallel; a whole number",
+        ),
+        "head_diameter": _spec("joint", "head_diameter", "length", _P, "D_h (Table 1)"),
+        "rod_diameter": _spec(
+            "joint", "rod_diameter", "length", _P, "D_r; smaller than `head_diameter`"
+        ),
+        "stroke_max": _spec("joint", "stroke", "length", _P, "S, the full stroke"),
+        "rated_flow": _spec(
+            "joint", "rated_flow", "flow", _P, "Q_N per metering edge at `rated_pressure_drop`"
+        ),
+        "dead_volume_head": _spec("joint", "dead_volume_head", "volume", _P, "V01"),
+        "dead_volume_rod": _spec("joint", "dead_volume_rod", "volume", _P, "V02"),
+        "leakage": _spec("joint", "leakage", "leakage", _N, "C_tp"),
+        "viscous_friction": _spec("joint", "viscous_friction", "damping", _N, "B_p"),
+        "coulomb_friction": _spec("joint", "coulomb_friction", "force", _N, "F_c"),
+        "friction_velocity": _spec(
+            "joint", "friction_velocity", "velocity", _P, "v_s of tanh(ẋ/v_s)"
+        ),
+        "spool_natural_frequency": _spec(
+            "joint", "spool_natural_frequency", "angular_frequency", _P, "ω_v (Eq. 10)"
+        ),
+        "spool_damping": _spec("joint", "spool_damping", "dimensionless", _P, "ζ_v"),
+        "valve_gain": _spec(
+            "joint", "valve_gain", "per_voltage", _P, "K_u = K_a K_v, normalised spool per volt"
+        ),
+        "meter_out_ratio": _spec(
+            "joint",
+            "meter_out_ratio",
+            "dimensionless",
+            _P,
+            "r, K_v of the meter-out edge over that of the meter-in edge; optional",
+            default=(
+                1.0,
+                "[A] default 1: equal metering edges, the spec's critical-centre valve (section 1)",
+            ),
+        ),
+        "triangle_pin_a": _spec("triangle", "pin_a", "length", _P, "a, joint to proximal pin"),
+        "triangle_pin_b": _spec("triangle", "pin_b", "length", _P, "b, joint to distal pin"),
+        "triangle_pin_angle": _spec("triangle", "pin_angle", "angle", _A, "φ of ψ = σθ + φ"),
+        "triangle_direction": _spec(
+            "triangle", "direction", "dimensionless", _A, "σ of ψ = σθ + φ; +1 or −1"
+        ),
+        "fourbar_base": _spec(
+            "fourbar", "base_u base_v", "length", _A, "cylinder base C, arm frame"
+        ),
+        "fourbar_rocker_pivot": _spec(
+            "fourbar", "rocker_u rocker_v", "length", _A, "rocker pivot M − J3, arm frame"
+        ),
+        "fourbar_crank_length": _spec("fourbar", "crank_length", "length", _P, "l_K, J3 to K"),
+        "fourbar_crank_angle": _spec("fourbar", "crank_angle", "angle", _A, "φ_K"),
+        "fourbar_link_length": _spec("fourbar", "link_length", "length", _P, "l_KN"),
+        "fourbar_rocker_length": _spec("fourbar", "rocker_length", "length", _P, "l_MN"),
+        "cylinder_length_min": _spec(
+            "linkage", "length_min", "length", _P, "L_min, pin-to-pin length at zero stroke"
+        ),
+    }
+)
+#: Each file key -> (its Machine field, the element index; 0 for a scalar).
+FIELD_OF_KEY: Mapping[str, tuple[str, int]] = MappingProxyType(
+    {key: (name, i) for name, spec in FIELDS.items() for i, key in enumerate(spec.file_keys)}
+)
+
+
+def file_key(field_name: str, index: int = 0) -> str:
+    """The machine-file key of element ``index`` of a Machine field (``link_mass``, 1: ``arm.mass``)."""
+    return FIELDS[field_name].file_keys[index]
 
 
 def _vec(values) -> np.ndarray:
@@ -98,52 +211,6 @@ def _vec(values) -> np.ndarray:
     return a
 
 
-# Machine field -> (shape, rule, file key used in messages); rule "+" strictly positive, "0+" not
-# negative, "" any finite value. Applied to every Machine, so ``replace`` and direct construction
-# are held to the same rules as a machine file (the reader checks them first, in the file's units).
-_FIELD_RULES: dict[str, tuple[tuple[int, ...], str, str]] = {
-    "gravity": ((), "+", "general.gravity"),
-    "link_length": ((3,), "+", "link_length"),
-    "link_mass": ((3,), "+", "mass"),
-    "com_distance": ((3,), "+", "com_distance"),
-    "link_inertia": ((3,), "+", "inertia"),
-    "joint_min": ((3,), "", "joint_min"),
-    "joint_max": ((3,), "", "joint_max"),
-    "cylinder_count": ((3,), "+", "cylinder_count"),
-    "head_diameter": ((3,), "+", "head_diameter"),
-    "rod_diameter": ((3,), "+", "rod_diameter"),
-    "stroke_max": ((3,), "+", "stroke"),
-    "cylinder_length_min": ((3,), "+", "linkage.length_min"),
-    "dead_volume_head": ((3,), "+", "dead_volume_head"),
-    "dead_volume_rod": ((3,), "+", "dead_volume_rod"),
-    "leakage": ((3,), "0+", "leakage"),
-    "viscous_friction": ((3,), "0+", "viscous_friction"),
-    "coulomb_friction": ((3,), "0+", "coulomb_friction"),
-    "friction_velocity": ((3,), "+", "friction_velocity"),
-    "rated_flow": ((3,), "+", "rated_flow"),
-    "spool_natural_frequency": ((3,), "+", "spool_natural_frequency"),
-    "spool_damping": ((3,), "+", "spool_damping"),
-    "valve_gain": ((3,), "+", "valve_gain"),
-    "meter_out_ratio": ((3,), "+", "meter_out_ratio"),
-    "bulk_modulus": ((), "+", "hydraulics.bulk_modulus"),
-    "supply_pressure": ((), "+", "hydraulics.supply_pressure"),
-    "tank_pressure": ((), "", "hydraulics.tank_pressure"),
-    "relief_pressure": ((), "+", "hydraulics.relief_pressure"),
-    "rated_pressure_drop": ((), "+", "hydraulics.rated_pressure_drop"),
-    "orifice_smoothing_pressure": ((), "+", "hydraulics.orifice_smoothing_pressure"),
-    "minimum_pressure": ((), "+", "hydraulics.minimum_pressure"),
-    "max_command": ((), "+", "hydraulics.max_command"),
-    "triangle_pin_a": ((2,), "+", "linkage.pin_a"),
-    "triangle_pin_b": ((2,), "+", "linkage.pin_b"),
-    "triangle_pin_angle": ((2,), "", "linkage.pin_angle"),
-    "triangle_direction": ((2,), "", "linkage.direction"),
-    "fourbar_base": ((2,), "", "bucket.linkage.base_u/base_v"),
-    "fourbar_rocker_pivot": ((2,), "", "bucket.linkage.rocker_u/rocker_v"),
-    "fourbar_crank_length": ((), "+", "bucket.linkage.crank_length"),
-    "fourbar_crank_angle": ((), "", "bucket.linkage.crank_angle"),
-    "fourbar_link_length": ((), "+", "bucket.linkage.link_length"),
-    "fourbar_rocker_length": ((), "+", "bucket.linkage.rocker_length"),
-}
 _SHAPE_NAMES = {(3,): " (boom, arm, bucket)", (2,): "", (): ""}
 
 
@@ -212,7 +279,8 @@ class Machine:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        for name, (shape, _, _) in _FIELD_RULES.items():
+        for name, spec in _CHECKED:
+            shape = spec.shape
             value = getattr(self, name)
             if shape:
                 value = _vec(value)
@@ -255,68 +323,12 @@ class Machine:
             )
         if not isinstance(data.get("description", ""), str):
             raise MachineError(f"{origin}: description: must be a text")
-        general = reader.table(data, "general", _GENERAL_KEYS)
-        hyd = reader.table(data, "hydraulics", _HYDRAULIC_KEYS)
-        joints = {}
-        for j in JOINTS:
-            joints[j] = reader.table(
-                data, j, _JOINT_KEYS, with_linkage=True, optional=_OPTIONAL_JOINT_KEYS
-            )
-        tri = {
-            j: reader.table(data[j], "linkage", _TRIANGLE_KEYS, prefix=f"{j}.") for j in JOINTS[:2]
-        }
-        bar = reader.table(data["bucket"], "linkage", _FOURBAR_KEYS, prefix="bucket.")
-
-        def per_joint(key: str) -> np.ndarray:
-            return _vec([joints[j][key] for j in JOINTS])
-
-        machine = cls(
-            name=name,
-            gravity=general["gravity"],
-            link_length=per_joint("link_length"),
-            link_mass=per_joint("mass"),
-            com_distance=per_joint("com_distance"),
-            link_inertia=per_joint("inertia"),
-            joint_min=per_joint("joint_min"),
-            joint_max=per_joint("joint_max"),
-            cylinder_count=per_joint("cylinder_count"),
-            head_diameter=per_joint("head_diameter"),
-            rod_diameter=per_joint("rod_diameter"),
-            stroke_max=per_joint("stroke"),
-            cylinder_length_min=_vec(
-                [tri["boom"]["length_min"], tri["arm"]["length_min"], bar["length_min"]]
-            ),
-            dead_volume_head=per_joint("dead_volume_head"),
-            dead_volume_rod=per_joint("dead_volume_rod"),
-            leakage=per_joint("leakage"),
-            viscous_friction=per_joint("viscous_friction"),
-            coulomb_friction=per_joint("coulomb_friction"),
-            friction_velocity=per_joint("friction_velocity"),
-            rated_flow=per_joint("rated_flow"),
-            spool_natural_frequency=per_joint("spool_natural_frequency"),
-            spool_damping=per_joint("spool_damping"),
-            valve_gain=per_joint("valve_gain"),
-            meter_out_ratio=per_joint("meter_out_ratio"),
-            bulk_modulus=hyd["bulk_modulus"],
-            supply_pressure=hyd["supply_pressure"],
-            tank_pressure=hyd["tank_pressure"],
-            relief_pressure=hyd["relief_pressure"],
-            rated_pressure_drop=hyd["rated_pressure_drop"],
-            orifice_smoothing_pressure=hyd["orifice_smoothing_pressure"],
-            minimum_pressure=hyd["minimum_pressure"],
-            max_command=hyd["max_command"],
-            triangle_pin_a=_vec([tri[j]["pin_a"] for j in JOINTS[:2]]),
-            triangle_pin_b=_vec([tri[j]["pin_b"] for j in JOINTS[:2]]),
-            triangle_pin_angle=_vec([tri[j]["pin_angle"] for j in JOINTS[:2]]),
-            triangle_direction=_vec([tri[j]["direction"] for j in JOINTS[:2]]),
-            fourbar_base=_vec([bar["base_u"], bar["base_v"]]),
-            fourbar_rocker_pivot=_vec([bar["rocker_u"], bar["rocker_v"]]),
-            fourbar_crank_length=bar["crank_length"],
-            fourbar_crank_angle=bar["crank_angle"],
-            fourbar_link_length=bar["link_length"],
-            fourbar_rocker_length=bar["rocker_length"],
-            sources=reader.sources,
-        )
+        read = {table: reader.table(data, table) for table in FILE_TABLES}
+        values: dict[str, Any] = {}
+        for field_name, spec in FIELDS.items():
+            got = [read[table][key] for table in spec.tables for key in spec.keys]
+            values[field_name] = _vec(got) if spec.shape else got[0]
+        machine = cls(name=name, **values, sources=reader.sources)
         machine._check_consistency(origin)
         machine.check_strokes(origin)
         return machine
@@ -327,6 +339,9 @@ class Machine:
         The copy is validated like a loaded machine (shapes, signs, the cross-field rules and the
         stroke check); an invalid combination raises :class:`MachineError`.
         """
+        for k in changes:
+            if k not in _FIELD_NAMES:
+                raise TypeError(f"Machine.replace: {k!r} is not a Machine field{_field_hint(k)}")
         arrays: dict[str, Any] = {
             k: _vec(v) if isinstance(v, (list, tuple, np.ndarray)) else v
             for k, v in changes.items()
@@ -340,15 +355,15 @@ class Machine:
     # ------------------------------------------------------------------ checks
     def _check_consistency(self, where: str) -> None:
         """Per-value signs and the rules that relate two values; messages use the file's keys."""
-        for name, (_, rule, key) in _FIELD_RULES.items():
+        for name, spec in _CHECKED:
+            rule = spec.rule
             values = np.atleast_1d(getattr(self, name))
             if np.all(np.isfinite(values)) and (
                 rule not in ("+", "0+") or np.all(values > 0.0 if rule == "+" else values >= 0.0)
             ):
                 continue  # the common case, vectorised; the loop below words a failure
             for i, v in enumerate(values):
-                whole = key.startswith(("general.", "hydraulics.", "bucket."))
-                label = key if whole else f"{JOINTS[i]}.{key}"  # per-joint: boom./arm./bucket.
+                label = spec.file_keys[i]
                 if not math.isfinite(v):
                     raise MachineError(f"{where}: {label}: must be finite, got {v!r}")
                 if rule == "+" and not v > 0.0:
@@ -357,38 +372,39 @@ class Machine:
                     raise MachineError(
                         f"{where}: {label}: must not be negative (>= 0), got {v:g} (SI)"
                     )
-        for i, j in enumerate(JOINTS):
+        rod, low, count = (
+            FIELDS[f].file_keys for f in ("rod_diameter", "joint_min", "cylinder_count")
+        )
+        for i in range(len(JOINTS)):
             d_h, d_r = self.head_diameter[i], self.rod_diameter[i]
             if d_r >= d_h:
                 raise MachineError(
-                    f"{where}: {j}.rod_diameter: must be smaller than head_diameter "
+                    f"{where}: {rod[i]}: must be smaller than head_diameter "
                     f"({d_h * 1e3:g} mm), got {d_r * 1e3:g} mm"
                 )
             lo, hi = math.degrees(self.joint_min[i]), math.degrees(self.joint_max[i])
             if lo >= hi:
                 raise MachineError(
-                    f"{where}: {j}.joint_min: must be below joint_max ({hi:g} deg), got {lo:g} deg"
+                    f"{where}: {low[i]}: must be below joint_max ({hi:g} deg), got {lo:g} deg"
                 )
             n = self.cylinder_count[i]
             if n != round(n):
                 raise MachineError(
-                    f"{where}: {j}.cylinder_count: must be a whole number (1, 2, ...), got {n:g}"
+                    f"{where}: {count[i]}: must be a whole number (1, 2, ...), got {n:g}"
                 )
-        for i, j in enumerate(JOINTS[:2]):
+        for i, key in enumerate(FIELDS["triangle_direction"].file_keys):
             sigma = self.triangle_direction[i]
             if sigma not in (1.0, -1.0):
-                raise MachineError(
-                    f"{where}: {j}.linkage.direction: must be +1 or -1, got {sigma:g}"
-                )
+                raise MachineError(f"{where}: {key}: must be +1 or -1, got {sigma:g}")
         p_s, p_t, p_r = self.supply_pressure, self.tank_pressure, self.relief_pressure
         if p_t >= p_s:
             raise MachineError(
-                f"{where}: hydraulics.tank_pressure: must be below supply_pressure "
+                f"{where}: {file_key('tank_pressure')}: must be below supply_pressure "
                 f"({p_s / 1e5:g} bar), got {p_t / 1e5:g} bar"
             )
         if p_r <= p_s:
             raise MachineError(
-                f"{where}: hydraulics.relief_pressure: must be above supply_pressure "
+                f"{where}: {file_key('relief_pressure')}: must be above supply_pressure "
                 f"({p_s / 1e5:g} bar), got {p_r / 1e5:g} bar"
             )
 
@@ -441,6 +457,19 @@ class Machine:
         _STROKES_CHECKED.add(key)
 
 
+#: The fields FIELDS describes, in the order of the dataclass (the order they are checked in).
+_CHECKED: tuple[tuple[str, FieldSpec], ...] = tuple(
+    (f.name, FIELDS[f.name]) for f in dataclasses.fields(Machine) if f.name in FIELDS
+)
+_FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Machine))
+
+
+def _field_hint(name: str) -> str:
+    """For a name that is not a Machine field: the field(s) a machine-file key of that name is."""
+    fields = [f for f, spec in FIELDS.items() if name in spec.keys or name in spec.file_keys]
+    return f"; the machine file's key {name!r} is {' or '.join(fields)}" if fields else ""
+
+
 #: Geometries (with their joint ranges) that passed Machine.check_strokes, so a sweep over masses
 #: or hydraulics checks its geometry once.
 _STROKES_CHECKED: set[tuple] = set()
@@ -471,39 +500,28 @@ def _resolve(name_or_path: str | Path) -> Path:
 
 
 class _Reader(Reader):
-    """Machine-file reader: every value needs its source; (kind, positive) per key."""
+    """Machine-file reader: every value needs its source; the keys of a table come from FIELDS."""
 
     def __init__(self, origin: str):
         super().__init__(origin, MachineError, source_required=True)
 
-    def table(
-        self,
-        data: Mapping[str, Any],
-        name: str,
-        keys: Mapping[str, tuple[str, bool]],
-        prefix: str = "",
-        with_linkage: bool = False,
-        optional: Mapping[str, tuple[str, bool, float, str]] | None = None,
-    ) -> dict[str, float]:
-        section = self.section(data, name, prefix)
-        where = prefix + name
-        optional = optional or {}
-        allowed = set(keys) | set(optional) | ({"linkage"} if with_linkage else set())
-        self.check_keys(section, where, allowed)
+    def table(self, data: Mapping[str, Any], table: str) -> dict[str, float]:
+        """The SI values of one table of the file (``"boom"``, ``"bucket.linkage"``) by key."""
+        parent, _, name = table.rpartition(".")
+        section = self.section(
+            data[parent] if parent else data, name, f"{parent}." if parent else ""
+        )
+        entries = [
+            (spec, key) for spec in FIELDS.values() if table in spec.tables for key in spec.keys
+        ]
+        allowed = {key for _, key in entries} | ({"linkage"} if table in JOINTS else set())
+        self.check_keys(section, table, allowed)
+        entries.sort(key=lambda entry: entry[0].default is None)  # optional keys first
         out = {}
-        for key, (kind, positive, default, reason) in optional.items():
-            if key in section:
-                rule = POSITIVE if positive else ANY
-                out[key] = self.quantity(section, f"{where}.{key}", key, kind, rule)
+        for spec, key in entries:
+            where = f"{table}.{key}"
+            if spec.default is not None and key not in section:
+                out[key], self.sources[where] = spec.default
             else:
-                out[key] = default
-                self.sources[f"{where}.{key}"] = reason
-        for key, (kind, positive) in keys.items():
-            if positive:
-                rule = POSITIVE
-            elif kind in ("leakage", "damping", "force"):
-                rule = NON_NEGATIVE
-            else:
-                rule = ANY
-            out[key] = self.quantity(section, f"{where}.{key}", key, kind, rule)
+                out[key] = self.quantity(section, where, key, spec.kind, spec.rule)
         return out
