@@ -55,3 +55,18 @@ def test_the_scoring_example_of_the_scenario_doc_reads():
     data = tomllib.loads(builtin_source("paper-levelling") + "\n" + example + "\n")
     scoring = Scenario.from_dict(data, origin="example").scoring
     assert scoring == Windows(tracking=(1.5, 8.0), force=(3.0, 7.0), after_motion=(8.5, 10.0))
+
+
+def test_machine_doc_holds_the_current_field_table():
+    """docs/parts/machine_linkage.md: the table of Machine fields and file keys is machine.FIELDS."""
+    spec = importlib.util.spec_from_file_location(
+        "machine_fields", ROOT / "scripts" / "machine_fields.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = (ROOT / "docs" / "parts" / "machine_linkage.md").read_text(encoding="utf-8")
+    start = text.index(module.START) + len(module.START)
+    end = text.index(module.END)
+    assert text[start:end].strip() == module.table().strip(), (
+        "rerun scripts/machine_fields.py --write"
+    )
