@@ -11,6 +11,7 @@ that says which file key gives which :class:`Machine` field (``mass`` -> ``link_
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -63,16 +64,16 @@ class FieldSpec:
     #: source); None: the key is required
     default: tuple[float, str] | None = None
 
-    @property
+    @functools.cached_property
     def tables(self) -> tuple[str, ...]:
         return _SECTION_TABLES[self.section]
 
-    @property
+    @functools.cached_property
     def file_keys(self) -> tuple[str, ...]:
         """The dotted file key of each element, in element order (e.g. ``boom.mass``, ...)."""
         return tuple(f"{table}.{key}" for table in self.tables for key in self.keys)
 
-    @property
+    @functools.cached_property
     def shape(self) -> tuple[int, ...]:
         n = len(self.file_keys)
         return (n,) if n > 1 else ()
@@ -198,6 +199,18 @@ FIELDS: Mapping[str, FieldSpec] = MappingProxyType(
 FIELD_OF_KEY: Mapping[str, tuple[str, int]] = MappingProxyType(
     {key: (name, i) for name, spec in FIELDS.items() for i, key in enumerate(spec.file_keys)}
 )
+
+
+#: Per table of the file: the keys it must (or may) hold, as (key, spec), optional keys first.
+_TABLE_ENTRIES: dict[str, tuple[tuple[str, FieldSpec], ...]] = {
+    table: tuple(
+        sorted(
+            ((key, spec) for spec in FIELDS.values() if table in spec.tables for key in spec.keys),
+            key=lambda entry: entry[1].default is None,
+        )
+    )
+    for table in FILE_TABLES
+}
 
 
 def file_key(field_name: str, index: int = 0) -> str:
@@ -511,14 +524,11 @@ class _Reader(Reader):
         section = self.section(
             data[parent] if parent else data, name, f"{parent}." if parent else ""
         )
-        entries = [
-            (spec, key) for spec in FIELDS.values() if table in spec.tables for key in spec.keys
-        ]
-        allowed = {key for _, key in entries} | ({"linkage"} if table in JOINTS else set())
+        entries = _TABLE_ENTRIES[table]
+        allowed = {key for key, _ in entries} | ({"linkage"} if table in JOINTS else set())
         self.check_keys(section, table, allowed)
-        entries.sort(key=lambda entry: entry[0].default is None)  # optional keys first
         out = {}
-        for spec, key in entries:
+        for key, spec in entries:
             where = f"{table}.{key}"
             if spec.default is not None and key not in section:
                 out[key], self.sources[where] = spec.default
