@@ -5,7 +5,8 @@ no allocation in the loop). A :class:`Layout` declares such a block once, as nam
 size, a unit and a description; the offsets, the packers and the column names of a recorded
 block are generated from it, so code and tests address fields by name, never by a bare number.
 A field of size 3 is per joint (``_boom``, ``_arm``, ``_bucket``), of size 2 per axis (``_x``,
-``_y``), of size 1 a scalar; other sizes are numbered (``_0``, ``_1``, ...).
+``_y``), of size 1 a scalar; other sizes are numbered (``_0``, ``_1``, ...), unless the field
+names its own suffixes (the two triangles ``("boom", "arm")``, say).
 """
 
 from __future__ import annotations
@@ -21,15 +22,25 @@ _AXES = ("x", "y")
 
 @dataclass(frozen=True)
 class Field:
-    """One named field of a block: ``size`` floats in ``unit``."""
+    """One named field of a block: ``size`` floats in ``unit`` (``suffixes``: their own names)."""
 
     name: str
     size: int
     unit: str
     description: str
+    suffixes: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.suffixes is not None and len(self.suffixes) != self.size:
+            raise ValueError(
+                f"field {self.name!r}: {len(self.suffixes)} suffixes for {self.size} floats"
+            )
 
     def columns(self) -> list[str]:
-        """The names of this field's floats: per joint, per axis, the name itself, or numbered."""
+        """The names of this field's floats: its suffixes, per joint, per axis, the name itself,
+        or numbered."""
+        if self.suffixes is not None:
+            return [f"{self.name}_{s}" for s in self.suffixes]
         if self.size == 1:
             return [self.name]
         suffixes = JOINTS if self.size == 3 else _AXES if self.size == 2 else range(self.size)
@@ -79,8 +90,21 @@ class Layout:
         """The description of every column."""
         return {c: f.description for f in self.fields for c in f.columns()}
 
-    def pack(self, values: dict[str, object], fill: float = 0.0) -> np.ndarray:
-        """A block with the given fields set (each a scalar or an array of the field's size)."""
+    def names(self) -> tuple[str, ...]:
+        """The field names, in block order."""
+        return tuple(f.name for f in self.fields)
+
+    def pack(
+        self, values: dict[str, object], fill: float = 0.0, complete: bool = False
+    ) -> np.ndarray:
+        """A block with the given fields set (each a scalar or an array of the field's size).
+
+        ``complete``: every field must be given (a packer that must not leave one at ``fill``).
+        """
+        if complete:
+            missing = [n for n in self._offset if n not in values]
+            if missing:
+                raise ValueError(f"layout {self.name}: not packed: {', '.join(missing)}")
         block = np.full(self.size, fill)
         for name, value in values.items():
             f = self.field(name)
