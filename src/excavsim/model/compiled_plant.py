@@ -6,8 +6,9 @@ two equal (1e-10 over a 2-s run with a varying command).
 
 Where the speed comes from (docs/model.md lists what was tried and did not help):
 
-* parameters arrive as one flat float64 array ``P`` read through the named offsets below (a tuple
-  of arrays costs reference counting on every access, which measured ~2x slower);
+* parameters arrive as one flat float64 array ``P`` (laid out by
+  :data:`~excavsim.model.plant_params.PLANT_PARAMS`) read through the named offsets below (a
+  tuple of arrays costs reference counting on every access, which measured ~2x slower);
 * the kernels are compiled without numba's reference-counting runtime (``_nrt=False``: they never
   allocate; with it every call of ``derivative`` made eight atomic incref/decref calls on its array
   arguments, ~27 % of the run time);
@@ -21,7 +22,6 @@ Where the speed comes from (docs/model.md lists what was tried and did not help)
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
@@ -33,11 +33,8 @@ from excavsim.model.environment import (
     contact_law,
     spring_damper_block,
 )
+from excavsim.model.plant_params import PLANT_PARAMS
 from excavsim.model.plant_state import PLANT_STATE
-
-if TYPE_CHECKING:  # a type only: the machine module imports the model
-    from excavsim.model.machine import Machine
-
 
 STATE_SIZE = PLANT_STATE.size  # the 18 floats of model.plant_state
 
@@ -50,58 +47,59 @@ RELIEF_HEAD = 4
 RELIEF_ROD = 5
 UNREACHABLE = 6  # the controller commanded a tip pose out of reach (closed loop)
 
-# Offsets into the flat machine-parameter array P; per-cylinder quantities take 3 slots.
-GRAVITY = 0
-LINK_LENGTH = 1
-LINK_MASS = 4
-COM = 7
-INERTIA = 10
-AREA_HEAD = 13
-AREA_ROD = 16
-STROKE_MAX = 19
-LENGTH_MIN = 22
-V01 = 25
-V02 = 28
-LEAKAGE = 31
-VISCOUS = 34
-COULOMB = 37
-FRICTION_VELOCITY = 40
-VALVE_COEFF = 43
-OMEGA_V = 46
-ZETA_V = 49
-VALVE_GAIN = 52
-BETA = 55
-P_SUPPLY = 56
-P_TANK = 57
-P_RELIEF = 58
-P_LIN = 59
-P_MIN = 60
-TRI_A = 61  # 2 slots: boom, arm
-TRI_B = 63
-TRI_SIGMA = 65
-TRI_COS_PHI = 67
-TRI_SIN_PHI = 69
-FB_BASE = 71  # 2 slots: u, v
-FB_ROCKER = 73
-FB_CRANK = 75
-FB_COS_PHIK = 76
-FB_SIN_PHIK = 77
-FB_LINK = 78
-FB_ROCKER_LENGTH = 79
-END_LOW = 80  # joint angle at the end stop below the declared range
-END_HIGH = 83  # joint angle at the end stop above the declared range
-END_LOW_IS_ZERO = 86  # 1.0 where the lower end stop is stroke 0
-# Derived once per machine (spec section 2 shorthand), so the derivative does not recompute them
-RB_D = 89  # 3: d1, d2, d3 of the inertia matrix
-RB_K = 92  # 3: k_a, k_b, k_c
-RB_G = 95  # 3: gravity coefficients g(m1 c1 + (m2 + m3) l1), g(m2 c2 + m3 l2), g m3 c3
-TRI_A2B2 = 98  # 2: a^2 + b^2 of each triangle
-TRI_2AB = 100  # 2: 2 a b
-FB_DIFF2 = 102  # l_MN^2 - l_KN^2
-FB_LMN2 = 103  # l_MN^2
-INV_FRICTION_VELOCITY = 104  # 3: 1 / v_s
-METER_OUT_RATIO = 107  # 3: r, the meter-out edge's coefficient over the meter-in edge's
-N_PARAMS = 110
+# Offsets into the flat machine-parameter array P, declared by plant_params.PLANT_PARAMS (per
+# cylinder quantities take 3 slots, boom and arm triangle ones 2); module-level integers, so numba
+# compiles them as constants.
+LINK_LENGTH = PLANT_PARAMS.offset("link_length")
+AREA_HEAD = PLANT_PARAMS.offset("area_head")
+AREA_ROD = PLANT_PARAMS.offset("area_rod")
+STROKE_MAX = PLANT_PARAMS.offset("stroke_max")
+LENGTH_MIN = PLANT_PARAMS.offset("cylinder_length_min")
+V01 = PLANT_PARAMS.offset("dead_volume_head")
+V02 = PLANT_PARAMS.offset("dead_volume_rod")
+LEAKAGE = PLANT_PARAMS.offset("leakage")
+VISCOUS = PLANT_PARAMS.offset("viscous_friction")
+COULOMB = PLANT_PARAMS.offset("coulomb_friction")
+VALVE_COEFF = PLANT_PARAMS.offset("valve_coefficient")
+OMEGA_V = PLANT_PARAMS.offset("spool_natural_frequency")
+ZETA_V = PLANT_PARAMS.offset("spool_damping")
+VALVE_GAIN = PLANT_PARAMS.offset("valve_gain")
+BETA = PLANT_PARAMS.offset("bulk_modulus")
+P_SUPPLY = PLANT_PARAMS.offset("supply_pressure")
+P_TANK = PLANT_PARAMS.offset("tank_pressure")
+P_RELIEF = PLANT_PARAMS.offset("relief_pressure")
+P_LIN = PLANT_PARAMS.offset("orifice_smoothing_pressure")
+P_MIN = PLANT_PARAMS.offset("minimum_pressure")
+TRI_SIGMA = PLANT_PARAMS.offset("triangle_direction")
+TRI_COS_PHI = PLANT_PARAMS.offset("triangle_cos_pin_angle")
+TRI_SIN_PHI = PLANT_PARAMS.offset("triangle_sin_pin_angle")
+FB_BASE = PLANT_PARAMS.offset("fourbar_base")  # u, v
+FB_ROCKER = PLANT_PARAMS.offset("fourbar_rocker_pivot")  # u, v
+FB_CRANK = PLANT_PARAMS.offset("fourbar_crank_length")
+FB_COS_PHIK = PLANT_PARAMS.offset("fourbar_cos_crank_angle")
+FB_SIN_PHIK = PLANT_PARAMS.offset("fourbar_sin_crank_angle")
+END_LOW = PLANT_PARAMS.offset("end_stop_low")
+END_HIGH = PLANT_PARAMS.offset("end_stop_high")
+END_LOW_IS_ZERO = PLANT_PARAMS.offset("end_stop_low_is_zero")
+# derived once per machine (spec section 2 shorthand), so the derivative does not recompute them
+RB_D = PLANT_PARAMS.offset("inertia_diagonal")  # d1, d2, d3
+RB_K = PLANT_PARAMS.offset("inertia_coupling")  # k_a, k_b, k_c
+RB_G = PLANT_PARAMS.offset("gravity_coefficient")
+TRI_A2B2 = PLANT_PARAMS.offset("triangle_a2_plus_b2")
+TRI_2AB = PLANT_PARAMS.offset("triangle_2ab")
+FB_DIFF2 = PLANT_PARAMS.offset("fourbar_length_difference2")  # l_MN^2 - l_KN^2
+FB_LMN2 = PLANT_PARAMS.offset("fourbar_rocker_length2")  # l_MN^2
+INV_FRICTION_VELOCITY = PLANT_PARAMS.offset("inverse_friction_velocity")
+METER_OUT_RATIO = PLANT_PARAMS.offset("meter_out_ratio")
+N_PARAMS = PLANT_PARAMS.size
+
+# Offsets into the plant state x (model.plant_state.PLANT_STATE), 3 slots each.
+X_THETA = PLANT_STATE.offset("theta")
+X_THETA_DOT = PLANT_STATE.offset("theta_dot")
+X_P_HEAD = PLANT_STATE.offset("p_head")
+X_P_ROD = PLANT_STATE.offset("p_rod")
+X_SPOOL = PLANT_STATE.offset("spool")
+X_SPOOL_RATE = PLANT_STATE.offset("spool_rate")
 
 # Offsets into the flat contact array E, declared by environment.CONTACT (spring-damper of Eq. 24,
 # k(t) = k0 + k1 sin(w t) per axis, then the kind and the fixed ground's numbers).
@@ -115,81 +113,6 @@ C_B1 = CONTACT.offset("damping_amplitude")
 C_BW = CONTACT.offset("damping_frequency")
 C_KIND = CONTACT.offset("kind")  # KIND_SPRING_DAMPER or KIND_FIXED_GROUND
 N_CONTACT = CONTACT.size
-
-
-def core_params(
-    machine: Machine, end_stops: tuple[np.ndarray, np.ndarray, np.ndarray]
-) -> np.ndarray:
-    """Pack a :class:`Machine` (and its end-stop angles, see plant.end_stop_angles) into P."""
-    f = machine
-    low, high, low_is_zero = end_stops
-    P = np.full(N_PARAMS, np.nan)
-    P[GRAVITY] = f.gravity
-    for offset, values in (
-        (LINK_LENGTH, f.link_length),
-        (LINK_MASS, f.link_mass),
-        (COM, f.com_distance),
-        (INERTIA, f.link_inertia),
-        (AREA_HEAD, f.area_head),
-        (AREA_ROD, f.area_rod),
-        (STROKE_MAX, f.stroke_max),
-        (LENGTH_MIN, f.cylinder_length_min),
-        (V01, f.dead_volume_head),
-        (V02, f.dead_volume_rod),
-        (LEAKAGE, f.leakage),
-        (VISCOUS, f.viscous_friction),
-        (COULOMB, f.coulomb_friction),
-        (FRICTION_VELOCITY, f.friction_velocity),
-        (VALVE_COEFF, f.valve_coefficient),
-        (OMEGA_V, f.spool_natural_frequency),
-        (ZETA_V, f.spool_damping),
-        (VALVE_GAIN, f.valve_gain),
-        (METER_OUT_RATIO, f.meter_out_ratio),
-        (TRI_A, f.triangle_pin_a),
-        (TRI_B, f.triangle_pin_b),
-        (TRI_SIGMA, f.triangle_direction),
-        (TRI_COS_PHI, np.cos(f.triangle_pin_angle)),
-        (TRI_SIN_PHI, np.sin(f.triangle_pin_angle)),
-        (FB_BASE, f.fourbar_base),
-        (FB_ROCKER, f.fourbar_rocker_pivot),
-        (END_LOW, low),
-        (END_HIGH, high),
-        (END_LOW_IS_ZERO, low_is_zero),
-    ):
-        values = np.asarray(values, dtype=float)
-        P[offset : offset + values.size] = values
-    P[BETA] = f.bulk_modulus
-    P[P_SUPPLY] = f.supply_pressure
-    P[P_TANK] = f.tank_pressure
-    P[P_RELIEF] = f.relief_pressure
-    P[P_LIN] = f.orifice_smoothing_pressure
-    P[P_MIN] = f.minimum_pressure
-    P[FB_CRANK] = f.fourbar_crank_length
-    P[FB_COS_PHIK] = math.cos(f.fourbar_crank_angle)
-    P[FB_SIN_PHIK] = math.sin(f.fourbar_crank_angle)
-    P[FB_LINK] = f.fourbar_link_length
-    P[FB_ROCKER_LENGTH] = f.fourbar_rocker_length
-    l1, l2, _ = f.link_length
-    m1, m2, m3 = f.link_mass
-    c1, c2, c3 = f.com_distance
-    i1, i2, i3 = f.link_inertia
-    P[RB_D] = i1 + i2 + i3 + m1 * c1**2 + m2 * (l1**2 + c2**2) + m3 * (l1**2 + l2**2 + c3**2)
-    P[RB_D + 1] = i2 + i3 + m2 * c2**2 + m3 * (l2**2 + c3**2)
-    P[RB_D + 2] = i3 + m3 * c3**2
-    P[RB_K] = l1 * (m2 * c2 + m3 * l2)
-    P[RB_K + 1] = m3 * l1 * c3
-    P[RB_K + 2] = m3 * l2 * c3
-    P[RB_G] = f.gravity * (m1 * c1 + (m2 + m3) * l1)
-    P[RB_G + 1] = f.gravity * (m2 * c2 + m3 * l2)
-    P[RB_G + 2] = f.gravity * m3 * c3
-    a, b = np.asarray(f.triangle_pin_a), np.asarray(f.triangle_pin_b)
-    P[TRI_A2B2 : TRI_A2B2 + 2] = a * a + b * b
-    P[TRI_2AB : TRI_2AB + 2] = 2.0 * a * b
-    P[FB_DIFF2] = f.fourbar_rocker_length**2 - f.fourbar_link_length**2
-    P[FB_LMN2] = f.fourbar_rocker_length**2
-    P[INV_FRICTION_VELOCITY : INV_FRICTION_VELOCITY + 3] = 1.0 / np.asarray(f.friction_velocity)
-    assert np.all(np.isfinite(P)), "core parameter layout has a gap"
-    return P
 
 
 def contact_params(
@@ -367,9 +290,9 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     force [N] (Eq. 9 with K_s = 0).
     """
     xp = length - P[LENGTH_MIN + i]
-    p1 = x[6 + i]
-    p2 = x[9 + i]
-    xv = x[12 + i]
+    p1 = x[X_P_HEAD + i]
+    p2 = x[X_P_ROD + i]
+    xv = x[X_SPOOL + i]
     p_s = P[P_SUPPLY]
     p_t = P[P_TANK]
     p_lin = P[P_LIN]
@@ -396,12 +319,14 @@ def _cylinder(P, i, length, xpd, x, u, dx):
         dp1 = 0.0
     if p2 <= p_min and dp2 < 0.0:
         dp2 = 0.0
-    dx[6 + i] = dp1
-    dx[9 + i] = dp2
+    dx[X_P_HEAD + i] = dp1
+    dx[X_P_ROD + i] = dp2
     # spool, Eq. (10) with K_u = K_a K_v (Eq. 5)
     om = P[OMEGA_V + i]
-    dx[12 + i] = x[15 + i]
-    dx[15 + i] = om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[15 + i]
+    dx[X_SPOOL + i] = x[X_SPOOL_RATE + i]
+    dx[X_SPOOL_RATE + i] = (
+        om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[X_SPOOL_RATE + i]
+    )
     # cylinder force (Eq. 9, K_s = 0); the joint torque is r F (virtual work)
     return (
         p1 * a1
@@ -413,11 +338,11 @@ def _cylinder(P, i, length, xpd, x, u, dx):
 
 @_jit_kernel
 def derivative(P, E, x, u, t, xe, xed, dx):
-    """Write dx/dt of the 18-state plant into ``dx`` (state layout in plant.py).
+    """Write dx/dt of the 18-state plant (layout: plant_state.PLANT_STATE) into ``dx``.
 
-    ``P`` machine parameters, ``E`` contact parameters (flat arrays, offsets above); ``u`` (3,)
-    valve commands [V]; ``xe``, ``xed`` (2,) environment position and velocity [m, m/s] at time
-    ``t``. Allocation-free.
+    ``P`` machine parameters, ``E`` contact parameters (flat arrays laid out by PLANT_PARAMS and
+    CONTACT); ``u`` (3,) valve commands [V]; ``xe``, ``xed`` (2,) environment position and
+    velocity [m, m/s] at time ``t``. Allocation-free.
     """
     kx, ky, bx, by = contact_coefficients(E, t)
     ph1, ph2, ph3 = absolute_angles(x)
@@ -430,8 +355,8 @@ def derivative(P, E, x, u, t, xe, xed, dx):
 @_jit_inline
 def absolute_angles(x):
     """The absolute link angles phi_1 = theta1, phi_2 = theta1 + theta2, phi_3 = phi_2 + theta3."""
-    ph2 = x[0] + x[1]
-    return x[0], ph2, ph2 + x[2]
+    ph2 = x[X_THETA] + x[X_THETA + 1]
+    return x[X_THETA], ph2, ph2 + x[X_THETA + 2]
 
 
 # Below this angle step the sine and cosine of a nearby angle come from a rotation (see _sincos_near)
@@ -457,7 +382,7 @@ def _sincos_near(angle, base, sin_base, cos_base):
 def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, xed, dx):
     """:func:`derivative` with the contact coefficients (:func:`contact_coefficients`) and the
     sines and cosines of the absolute link angles (:func:`absolute_angles`) already evaluated."""
-    w1, w2, w3 = x[3], x[4], x[5]
+    w1, w2, w3 = x[X_THETA_DOT], x[X_THETA_DOT + 1], x[X_THETA_DOT + 2]
     # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
     cq2 = co2 * co1 + s2 * s1
     sq2 = s2 * co1 - co2 * s1
@@ -473,12 +398,12 @@ def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, x
     a1, a2, a3 = rigid_acceleration(
         P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
     )
-    dx[0] = w1
-    dx[1] = w2
-    dx[2] = w3
-    dx[3] = a1
-    dx[4] = a2
-    dx[5] = a3
+    dx[X_THETA] = w1
+    dx[X_THETA + 1] = w2
+    dx[X_THETA + 2] = w3
+    dx[X_THETA_DOT] = a1
+    dx[X_THETA_DOT + 1] = a2
+    dx[X_THETA_DOT + 2] = a3
 
 
 @_jit_kernel
@@ -493,13 +418,13 @@ def check_state(P, x):
                 return NON_FINITE, k
     for i in range(3):
         low_is_zero = P[END_LOW_IS_ZERO + i] != 0.0
-        if x[i] < P[END_LOW + i]:
+        if x[X_THETA + i] < P[END_LOW + i]:
             return (END_STOP_LOW if low_is_zero else END_STOP_HIGH), i
-        if x[i] > P[END_HIGH + i]:
+        if x[X_THETA + i] > P[END_HIGH + i]:
             return (END_STOP_HIGH if low_is_zero else END_STOP_LOW), i
-        if x[6 + i] > P[P_RELIEF]:
+        if x[X_P_HEAD + i] > P[P_RELIEF]:
             return RELIEF_HEAD, i
-        if x[9 + i] > P[P_RELIEF]:
+        if x[X_P_ROD + i] > P[P_RELIEF]:
             return RELIEF_ROD, i
     return OK, -1
 
@@ -639,7 +564,7 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
         cylinder_geometry(P, x, length, arm)
         for i in range(3):
             strokes[k, i] = length[i] - P[LENGTH_MIN + i]
-            stroke_rates[k, i] = arm[i] * x[3 + i]
+            stroke_rates[k, i] = arm[i] * x[X_THETA_DOT + i]
         tip[k, 0], tip[k, 1], tip[k, 2], tip_rate[k, 0], tip_rate[k, 1] = _tip_state(P, x)
 
 

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.model import compiled_plant, dynamics, hydraulics, kinematics, linkage
+from excavsim.model import compiled_plant, dynamics, hydraulics, kinematics, linkage, plant_params
 from excavsim.model.joints import JOINTS
 from excavsim.model.plant_state import PLANT_STATE
 from excavsim.model.valid_range import Stop, StopCause
@@ -205,11 +205,11 @@ def _bisect(f: Callable[[float], float], a: float, fa: float, b: float) -> float
 
 @lru_cache(maxsize=64)
 def _compiled(machine: Machine) -> np.ndarray:
-    return compiled_plant.core_params(machine, end_stop_angles(machine))
+    return plant_params.core_params(machine, end_stop_angles(machine))
 
 
 def compiled_params(machine: Machine) -> np.ndarray:
-    """The machine packed for the compiled core (cached per Machine object)."""
+    """The machine packed for the compiled core (plant_params.PLANT_PARAMS; cached per Machine)."""
     return _compiled(machine)
 
 
@@ -245,7 +245,9 @@ def stop_from_status(
             f"theta = {math.degrees(x[where]):.2f} deg",
         )
     chamber, index = (
-        ("head", 6 + where) if status == compiled_plant.RELIEF_HEAD else ("rod", 9 + where)
+        ("head", P_HEAD.start + where)
+        if status == compiled_plant.RELIEF_HEAD
+        else ("rod", P_ROD.start + where)
     )
     return Stop(
         time,
