@@ -3,9 +3,12 @@ driving the compiled plant core, with no Python per step.
 
 Same algorithm, same order of operations as the readable reference (``cascade.step`` in
 ``closed_loop.run_reference``); ``tests/test_closed_loop.py`` holds the two equal. Controller
-parameters travel as one flat float64 array ``C`` and the controller memory as one flat array ``S``
-(offsets below), for the same reason as the plant core's ``P``: no reference counting, no
-allocation in the loop.
+parameters travel as one flat float64 array ``C`` and the controller memory as one flat array ``S``,
+for the same reason as the plant core's ``P``: no reference counting, no allocation in the loop.
+Their layouts are declared once, in :mod:`excavsim.control.controller_blocks` (``C``:
+``CONTROLLER_PARAMS``, ``S``: ``CONTROLLER_MEMORY``); the outputs row of a tick is
+:data:`~excavsim.control.tick_outputs.TICK_OUTPUTS`. The integer offsets below are derived from
+those layouts (module-level integers: numba compiles them as constants).
 """
 
 from __future__ import annotations
@@ -17,6 +20,12 @@ import numpy as np
 
 from excavsim.control import cascade
 from excavsim.control.contour import compensation_law, contour_error_law
+from excavsim.control.controller_blocks import (
+    CONTROLLER_MEMORY,
+    CONTROLLER_PARAMS,
+    initial_memory,
+    pack_controller,
+)
 from excavsim.control.impedance import admittance_law, position_branch
 from excavsim.control.servo import servo_law
 from excavsim.control.tde import tde_law
@@ -35,109 +44,66 @@ from excavsim.model.compiled_plant import (
     TRI_A2B2,
     VALVE_COEFF,
     VALVE_GAIN,
+    X_P_HEAD,
+    X_P_ROD,
+    X_THETA,
 )
 
-# Controller parameter offsets (C)
-ARCH = 0  # 1.0 paper (Mode B), 0.0 hydraulic (Mode A)
-CARTESIAN = 1  # 0.0: stroke-reference mode
-PERIOD = 2
-PLANT_STEP = 3
-N_SUB = 4
-IMP_M = 5  # 2
-IMP_B = 7  # 2
-IMP_ETA = 9  # 2
-FORCE_D = 11  # 2
-KP = 13  # 3
-KI = 16  # 3
-KFF = 19  # 3
-LEAK = 22  # 3
-U_MAX = 25
-WEIGHTS = 26  # 2
-ORI_KP = 28
-ORI_KD = 29
-DT_MODEL = 30  # 9, row-major
-FF_ON = 39
-DT_FF = 40  # 9
-N_CTRL = 49
+# Controller parameter offsets (C = CONTROLLER_PARAMS)
+ARCH = CONTROLLER_PARAMS.offset("architecture")  # 1.0 paper (Mode B), 0.0 hydraulic (Mode A)
+CARTESIAN = CONTROLLER_PARAMS.offset("cartesian")  # 0.0: stroke-reference mode
+PERIOD = CONTROLLER_PARAMS.offset("period")
+PLANT_STEP = CONTROLLER_PARAMS.offset("plant_step")
+N_SUB = CONTROLLER_PARAMS.offset("substeps")
+IMP_M = CONTROLLER_PARAMS.offset("impedance_mass")  # 2
+IMP_B = CONTROLLER_PARAMS.offset("impedance_damping")  # 2
+IMP_ETA = CONTROLLER_PARAMS.offset("adaptation_gain")  # 2
+FORCE_D = CONTROLLER_PARAMS.offset("desired_force")  # 2
+KP = CONTROLLER_PARAMS.offset("servo_kp")  # 3
+KI = CONTROLLER_PARAMS.offset("servo_ki")  # 3
+KFF = CONTROLLER_PARAMS.offset("servo_kff")  # 3
+LEAK = CONTROLLER_PARAMS.offset("servo_leak")  # 3
+U_MAX = CONTROLLER_PARAMS.offset("max_command")
+WEIGHTS = CONTROLLER_PARAMS.offset("contour_weights")  # 2
+ORI_KP = CONTROLLER_PARAMS.offset("orientation_kp")
+ORI_KD = CONTROLLER_PARAMS.offset("orientation_kd")
+DT_MODEL = CONTROLLER_PARAMS.offset("model_inertia")  # 9, row-major
+FF_ON = CONTROLLER_PARAMS.offset("feedforward_on")
+DT_FF = CONTROLLER_PARAMS.offset("feedforward_inertia")  # 9, row-major
+N_CTRL = CONTROLLER_PARAMS.size
 
-# Controller memory offsets (S)
-S_XC = 0  # 2, admittance X_c (Mode A)
-S_VC = 2  # 2
-S_W = 4  # 2
-S_MQ = 6  # 3 reference model (Mode B)
-S_MQD = 9  # 3
-S_MT_Q1 = 12  # 3 model TDE: theta_{k-1}
-S_MT_Q2 = 15  # 3 theta_{k-2}
-S_MT_TAU = 18  # 3 tau_{k-1}
-S_MT_TAUE = 21  # 3 tau_e,{k-1}
-S_FF_Q1 = 24  # 3 feed-forward TDE
-S_FF_Q2 = 27
-S_FF_TAU = 30
-S_FF_TAUE = 33
-S_INT = 36  # 3 servo integral
-S_EPREV = 39  # 3
-S_PRIMED = 42
-S_TAU_MEAS = 43  # 3 measured cylinder torque of the previous tick
-N_STATE = 46
-assert (
-    S_MT_Q2 == S_MT_Q1 + 3 and S_MT_TAU == S_MT_Q1 + 6 and S_MT_TAUE == S_MT_Q1 + 9
-)  # _tde blocks
-assert S_FF_Q2 == S_FF_Q1 + 3 and S_FF_TAU == S_FF_Q1 + 6 and S_FF_TAUE == S_FF_Q1 + 9
+# Controller memory offsets (S = CONTROLLER_MEMORY)
+S_XC = CONTROLLER_MEMORY.offset("admittance_position")  # 2, admittance X_c (Mode A)
+S_VC = CONTROLLER_MEMORY.offset("admittance_velocity")  # 2
+S_W = CONTROLLER_MEMORY.offset("adaptive_offset")  # 2
+S_MQ = CONTROLLER_MEMORY.offset("model_q")  # 3 reference model (Mode B)
+S_MQD = CONTROLLER_MEMORY.offset("model_qd")  # 3
+S_MT_Q1 = CONTROLLER_MEMORY.offset("model_tde_joint_angle_prev")  # 3 model TDE: theta_{k-1}
+S_MT_Q2 = CONTROLLER_MEMORY.offset("model_tde_joint_angle_prev2")  # 3 theta_{k-2}
+S_MT_TAU = CONTROLLER_MEMORY.offset("model_tde_torque_prev")  # 3 tau_{k-1}
+S_MT_TAUE = CONTROLLER_MEMORY.offset("model_tde_external_torque_prev")  # 3 tau_e,{k-1}
+S_FF_Q1 = CONTROLLER_MEMORY.offset("feedforward_tde_joint_angle_prev")  # 3 feed-forward TDE
+S_FF_Q2 = CONTROLLER_MEMORY.offset("feedforward_tde_joint_angle_prev2")
+S_FF_TAU = CONTROLLER_MEMORY.offset("feedforward_tde_torque_prev")
+S_FF_TAUE = CONTROLLER_MEMORY.offset("feedforward_tde_external_torque_prev")
+S_INT = CONTROLLER_MEMORY.offset("servo_integral")  # 3 servo integral
+S_EPREV = CONTROLLER_MEMORY.offset("servo_previous_error")  # 3
+S_PRIMED = CONTROLLER_MEMORY.offset("servo_primed")
+S_TAU_MEAS = CONTROLLER_MEMORY.offset("measured_torque")  # 3 cylinder torque of the previous tick
+N_STATE = CONTROLLER_MEMORY.size
 
+# Offsets into the outputs row of a tick (TICK_OUTPUTS)
+O_U = TICK_OUTPUTS.offset("u")  # 3
+O_STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")  # 3
+O_STROKE_RATE_REF = TICK_OUTPUTS.offset("stroke_rate_ref")  # 3
+O_STROKE_ACC_REF = TICK_OUTPUTS.offset("stroke_acc_ref")  # 3
+O_JOINT_REF = TICK_OUTPUTS.offset("joint_ref")  # 3
+O_COMMAND = TICK_OUTPUTS.offset("command")  # 2
+O_CONTOUR_ERROR = TICK_OUTPUTS.offset("servo_contour_error")
+O_ADAPTIVE_W = TICK_OUTPUTS.offset("adaptive_w")  # 2
+O_MODEL_FORCE = TICK_OUTPUTS.offset("model_force")  # 2
+O_FORCE = TICK_OUTPUTS.offset("force")  # 2
 N_OUT = TICK_OUTPUTS.size
-
-
-def pack_controller(params: cascade.CascadeParams, n_sub: int) -> np.ndarray:
-    """Flatten the controller parameters for the compiled loop."""
-    C = np.zeros(N_CTRL)
-    C[ARCH] = 1.0 if params.architecture is cascade.Architecture.PAPER else 0.0
-    C[CARTESIAN] = 1.0 if params.cartesian else 0.0
-    C[PERIOD] = params.period
-    C[PLANT_STEP] = params.plant_step
-    C[N_SUB] = n_sub
-    C[IMP_M : IMP_M + 2] = params.impedance.mass
-    C[IMP_B : IMP_B + 2] = params.impedance.damping
-    C[IMP_ETA : IMP_ETA + 2] = params.impedance.adaptation_gain
-    C[FORCE_D : FORCE_D + 2] = params.desired_force
-    C[KP : KP + 3] = params.servo.proportional_gain
-    C[KI : KI + 3] = params.servo.integral_gain
-    C[KFF : KFF + 3] = params.servo.feedforward_gain
-    C[LEAK : LEAK + 3] = params.servo.leak_constant
-    C[U_MAX] = params.servo.max_command
-    C[WEIGHTS : WEIGHTS + 2] = params.contour_weights
-    C[ORI_KP] = params.orientation_kp
-    C[ORI_KD] = params.orientation_kd
-    C[DT_MODEL : DT_MODEL + 9] = np.asarray(params.model_tde.inertia_estimate).reshape(9)
-    if params.feedforward_tde is not None:
-        C[FF_ON] = 1.0
-        C[DT_FF : DT_FF + 9] = np.asarray(params.feedforward_tde.inertia_estimate).reshape(9)
-    return C
-
-
-def initial_memory(state: cascade.CascadeState) -> np.ndarray:
-    """Flatten the reference controller's initial state (cascade.init) into S."""
-    S = np.zeros(N_STATE)
-    S[S_XC : S_XC + 2] = state.impedance.position
-    S[S_VC : S_VC + 2] = state.impedance.velocity
-    S[S_W : S_W + 2] = state.impedance.adaptive_offset
-    S[S_MQ : S_MQ + 3] = state.model_q
-    S[S_MQD : S_MQD + 3] = state.model_qd
-    mt = state.model_tde
-    S[S_MT_Q1 : S_MT_Q1 + 3] = mt.joint_angle_prev
-    S[S_MT_Q2 : S_MT_Q2 + 3] = mt.joint_angle_prev2
-    S[S_MT_TAU : S_MT_TAU + 3] = mt.torque_prev
-    S[S_MT_TAUE : S_MT_TAUE + 3] = mt.external_torque_prev
-    if state.feedforward_tde is not None:
-        ff = state.feedforward_tde
-        S[S_FF_Q1 : S_FF_Q1 + 3] = ff.joint_angle_prev
-        S[S_FF_Q2 : S_FF_Q2 + 3] = ff.joint_angle_prev2
-        S[S_FF_TAU : S_FF_TAU + 3] = ff.torque_prev
-        S[S_FF_TAUE : S_FF_TAUE + 3] = ff.external_torque_prev
-    S[S_INT : S_INT + 3] = state.servo.integral
-    S[S_EPREV : S_EPREV + 3] = state.servo.previous_error
-    S[S_PRIMED] = 1.0 if state.servo.primed else 0.0
-    S[S_TAU_MEAS : S_TAU_MEAS + 3] = state.torque_prev
-    return S
 
 
 # no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model.compiled_plant)
@@ -249,26 +215,27 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
 
 
 @_jit
-def _tde(C, S, dt_off, mem, q, u_acc, J, force, tau_prev_off, out, work):
+def _tde(C, S, dt_off, q1, q2, tau, tau_e_prev, tau_prev, q, u_acc, J, force, out, work):
     """Eqs. (4), (22) [C]: tau = D~ U + H^ + tau_e, H^ = tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1}.
 
-    ``mem`` is the memory block in S (theta_{k-1}, theta_{k-2}, tau_{k-1}, tau_e,{k-1}, 3 each);
-    tau_e = J_xy^T ``force``; ``tau_prev_off`` says where in S the torque of the previous tick is
-    (the estimator's own command, or the measured torque on the machine). ``work`` (>= 2, 3).
+    ``dt_off`` is where D~ is in C; ``q1``, ``q2``, ``tau``, ``tau_e_prev`` where the estimator's
+    memory is in S (theta_{k-1}, theta_{k-2}, its tau_{k-1}, tau_e,{k-1}: the fields of
+    controller_blocks.TDE_MEMORY); ``tau_prev`` where the torque of the previous tick that it
+    reads is (its own command ``tau``, or the measured torque on the machine).
+    tau_e = J_xy^T ``force``. ``work`` (>= 2, 3).
     """
     tau_e = work[1]
     for i in range(3):
         tau_e[i] = J[0, i] * force[0] + J[1, i] * force[1]
     tde_law(
-        C[dt_off : dt_off + 9], q, S[mem : mem + 3], S[mem + 3 : mem + 6],
-        S[tau_prev_off : tau_prev_off + 3], S[mem + 9 : mem + 12], u_acc, tau_e, C[PERIOD],
-        out, work[0],
+        C[dt_off : dt_off + 9], q, S[q1 : q1 + 3], S[q2 : q2 + 3], S[tau_prev : tau_prev + 3],
+        S[tau_e_prev : tau_e_prev + 3], u_acc, tau_e, C[PERIOD], out, work[0],
     )  # fmt: skip
     for i in range(3):
-        S[mem + 3 + i] = S[mem + i]
-        S[mem + i] = q[i]
-        S[mem + 6 + i] = out[i]
-        S[mem + 9 + i] = tau_e[i]
+        S[q2 + i] = S[q1 + i]
+        S[q1 + i] = q[i]
+        S[tau + i] = out[i]
+        S[tau_e_prev + i] = tau_e[i]
 
 
 @_jit
@@ -328,7 +295,7 @@ def controller_step(
     run. Returns False when the commanded tip is out of reach (the run then stops as non-finite).
     """
     lengths = P[LINK_LENGTH : LINK_LENGTH + 3]
-    q = x[0:3]
+    q = x[X_THETA : X_THETA + 3]
     length = W[0]
     arm = W[1]
     arm_now = W[29]  # the moment arms at q, kept (arm is reused below)
@@ -338,7 +305,9 @@ def controller_step(
         stroke[i] = length[i] - P[LENGTH_MIN + i]
     torque_now = W[3]
     for i in range(3):
-        torque_now[i] = arm_now[i] * (x[6 + i] * P[AREA_HEAD + i] - x[9 + i] * P[AREA_ROD + i])
+        torque_now[i] = arm_now[i] * (
+            x[X_P_HEAD + i] * P[AREA_HEAD + i] - x[X_P_ROD + i] * P[AREA_ROD + i]
+        )
     u = W[4]
     zero3 = W[5]
     zero3[:] = 0.0
@@ -347,12 +316,12 @@ def controller_step(
     if C[CARTESIAN] == 0.0:
         _servo(C, S, stroke_ref_in, stroke, zero3, zero3, u)
         for i in range(3):
-            out[i] = u[i]
-            out[3 + i] = stroke_ref_in[i]
-            out[6 + i] = 0.0
-            out[9 + i] = 0.0
-        out[22] = force[0]
-        out[23] = force[1]
+            out[O_U + i] = u[i]
+            out[O_STROKE_REF + i] = stroke_ref_in[i]
+            out[O_STROKE_RATE_REF + i] = 0.0
+            out[O_STROKE_ACC_REF + i] = 0.0
+        out[O_FORCE] = force[0]
+        out[O_FORCE + 1] = force[1]
         for i in range(3):
             S[S_TAU_MEAS + i] = torque_now[i]
         return True
@@ -413,7 +382,10 @@ def controller_step(
             rhs[i] = v[i] - (Jd[i, 0] * mqd[0] + Jd[i, 1] * mqd[1] + Jd[i, 2] * mqd[2])
         kinematics.solve3(J, rhs, u_acc)  # Eq. (23)
         torque = W[18]
-        _tde(C, S, DT_MODEL, S_MT_Q1, mq, u_acc, J, model_force, S_MT_TAU, torque, W[19:21])
+        _tde(
+            C, S, DT_MODEL, S_MT_Q1, S_MT_Q2, S_MT_TAU, S_MT_TAUE, S_MT_TAU,
+            mq, u_acc, J, model_force, torque, W[19:21],
+        )  # fmt: skip
         _advance_model(P, E, C, t, mq, mqd, torque, env_pos, env_vel, MW)
         for i in range(3):
             S[S_MQ + i] = mq[i]
@@ -454,7 +426,10 @@ def controller_step(
     feedforward[:] = 0.0
     if C[FF_ON] != 0.0:
         torque = W[18]  # J is still the Jacobian at q (contour compensation above)
-        _tde(C, S, DT_FF, S_FF_Q1, q, u_acc, J, force, S_TAU_MEAS, torque, W[19:21])
+        _tde(
+            C, S, DT_FF, S_FF_Q1, S_FF_Q2, S_FF_TAU, S_FF_TAUE, S_TAU_MEAS,
+            q, u_acc, J, force, torque, W[19:21],
+        )  # fmt: skip
         cyl_force = W[28]
         for i in range(3):
             cyl_force[i] = torque[i] / arm_now[i]
@@ -462,20 +437,20 @@ def controller_step(
     _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u)
     for i in range(3):
         S[S_TAU_MEAS + i] = torque_now[i]
-        out[i] = u[i]
-        out[3 + i] = stroke_ref[i]
-        out[6 + i] = stroke_rate[i]
-        out[9 + i] = stroke_acc[i]
-        out[12 + i] = joint_ref[i]
-    out[15] = tip_c[0]
-    out[16] = tip_c[1]
-    out[17] = eps
-    out[18] = S[S_W]
-    out[19] = S[S_W + 1]
-    out[20] = model_force[0]
-    out[21] = model_force[1]
-    out[22] = force[0]
-    out[23] = force[1]
+        out[O_U + i] = u[i]
+        out[O_STROKE_REF + i] = stroke_ref[i]
+        out[O_STROKE_RATE_REF + i] = stroke_rate[i]
+        out[O_STROKE_ACC_REF + i] = stroke_acc[i]
+        out[O_JOINT_REF + i] = joint_ref[i]
+    out[O_COMMAND] = tip_c[0]
+    out[O_COMMAND + 1] = tip_c[1]
+    out[O_CONTOUR_ERROR] = eps
+    out[O_ADAPTIVE_W] = S[S_W]
+    out[O_ADAPTIVE_W + 1] = S[S_W + 1]
+    out[O_MODEL_FORCE] = model_force[0]
+    out[O_MODEL_FORCE + 1] = model_force[1]
+    out[O_FORCE] = force[0]
+    out[O_FORCE + 1] = force[1]
     return True
 
 
@@ -544,7 +519,7 @@ def run_closed_loop(
             compiled_plant.store_row(states, k + 1, x)
             return compiled_plant.UNREACHABLE, -1, k + 1
         for i in range(3):  # a C-contiguous command: the plant core is compiled for that layout
-            u[i] = outputs[k, i]
+            u[i] = outputs[k, O_U + i]
         status, where, _ = compiled_plant.rk4_advance(
             P, E, x, u, t[k], h, n_sub, env_pos[k], env_vel[k], work
         )
