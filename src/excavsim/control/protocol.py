@@ -33,6 +33,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from excavsim.model.layout import Field, Layout
 from excavsim.model.plant_state import PLANT_STATE
 
 
@@ -54,6 +55,26 @@ _P_HEAD = PLANT_STATE.offset("p_head")
 _P_ROD = PLANT_STATE.offset("p_rod")
 _SPOOL = PLANT_STATE.offset("spool")
 _SPOOL_RATE = PLANT_STATE.offset("spool_rate")
+
+#: The measured signals of an :class:`Observation`: the layout of its ``measured`` block (columns
+#: named as the signals of a result: ``stroke_boom``, ``tip_x``, ``tip_gamma``, ``force_y``, ...).
+MEASURED = Layout(
+    "measured signals",
+    (
+        Field("stroke", 3, "m", "cylinder stroke x_p = L(theta) - L_min"),
+        Field("stroke_rate", 3, "m/s", "stroke rate r(theta) theta_dot"),
+        Field("tip", 2, "m", "tip position (x, y) (Eq. 2)"),
+        Field("tip_gamma", 1, "rad", "bucket orientation gamma, right after tip (Eq. 2)"),
+        Field("tip_velocity", 2, "m/s", "tip velocity J_xy theta_dot"),
+        Field("force", 2, "N", "contact force of the tip on the environment"),
+    ),
+)
+_STROKE = MEASURED.offset("stroke")
+_STROKE_RATE = MEASURED.offset("stroke_rate")
+_TIP = MEASURED.offset("tip")
+assert MEASURED.offset("tip_gamma") == _TIP + 2  # Observation.tip is the pose (x, y, gamma)
+_TIP_VELOCITY = MEASURED.offset("tip_velocity")
+_FORCE = MEASURED.offset("force")
 
 
 class TaskReference:
@@ -107,7 +128,7 @@ class Observation:
     ``state`` is the full plant state (18,) in the layout of
     :data:`excavsim.model.plant_state.PLANT_STATE`; the properties are named views of it
     (``q``, ``qd``, ``p_head``, ``p_rod``, ``spool``, ``spool_rate``, each (3,) per joint) and
-    of the measured signals (``stroke``, ``stroke_rate`` (3,) [m, m/s], ``tip`` (3,) x, y, gamma
+    of the measured signals (:data:`MEASURED`: ``stroke``, ``stroke_rate`` (3,) [m, m/s], ``tip`` (3,) x, y, gamma
     [m, m, rad], ``tip_velocity`` (2,) [m/s], ``force`` (2,) the contact force of the tip on the
     environment [N]). ``reference`` is the scenario's task at this tick (:class:`TaskReference`).
     The arrays belong to the observation: a controller may keep them.
@@ -119,7 +140,7 @@ class Observation:
         self.k = k
         self.t = t
         self.state = state
-        self.measured = measured  # (13,): stroke 3, stroke rate 3, tip 3, tip velocity 2, force 2
+        self.measured = measured  # (13,), laid out by MEASURED
         self.reference = reference
 
     @property
@@ -148,23 +169,23 @@ class Observation:
 
     @property
     def stroke(self) -> np.ndarray:
-        return self.measured[0:3]
+        return self.measured[_STROKE : _STROKE + 3]
 
     @property
     def stroke_rate(self) -> np.ndarray:
-        return self.measured[3:6]
+        return self.measured[_STROKE_RATE : _STROKE_RATE + 3]
 
     @property
     def tip(self) -> np.ndarray:
-        return self.measured[6:9]
+        return self.measured[_TIP : _TIP + 3]  # tip and tip_gamma, one pose
 
     @property
     def tip_velocity(self) -> np.ndarray:
-        return self.measured[9:11]
+        return self.measured[_TIP_VELOCITY : _TIP_VELOCITY + 2]
 
     @property
     def force(self) -> np.ndarray:
-        return self.measured[11:13]
+        return self.measured[_FORCE : _FORCE + 2]
 
 
 @runtime_checkable

@@ -158,7 +158,7 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
     rec = states[:ticks]  # the state at each tick, before its command acts
     out = outputs[:ticks]
     stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, states[ticks])
-    u = out[:, 0:3]
+    u = TICK_OUTPUTS.view(out, "u")
     signals, units = plant_signals(m, rec, u, None, t, None)
     output_units = TICK_OUTPUTS.units()
     for col, name in enumerate(OUTPUT_COLUMNS):

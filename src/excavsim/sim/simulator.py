@@ -29,6 +29,7 @@ import numpy as np
 
 from excavsim.control import cascade
 from excavsim.control.protocol import (
+    MEASURED,
     CommandKind,
     ControllerError,
     Observation,
@@ -38,14 +39,20 @@ from excavsim.control.protocol import (
 )
 from excavsim.control.tick_outputs import TICK_OUTPUTS
 from excavsim.model import compiled_plant, kinematics, plant
-from excavsim.model.compiled_plant import LENGTH_MIN
+from excavsim.model.compiled_plant import LENGTH_MIN, X_THETA_DOT
 from excavsim.sim import closed_loop, compiled_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
-N_MEASURED = 13  # stroke 3, stroke rate 3, tip pose 3, tip velocity 2, force 2 (Observation)
+N_MEASURED = MEASURED.size  # the Observation's measured signals
+_M_STROKE = MEASURED.offset("stroke")
+_M_STROKE_RATE = MEASURED.offset("stroke_rate")
+_M_TIP = MEASURED.offset("tip")  # x, y
+_M_TIP_GAMMA = MEASURED.offset("tip_gamma")
+_M_TIP_VELOCITY = MEASURED.offset("tip_velocity")
+_M_FORCE = MEASURED.offset("force")
 _U = TICK_OUTPUTS.offset("u")
 _FORCE = TICK_OUTPUTS.offset("force")
 _STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")
@@ -53,22 +60,22 @@ _STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")
 
 @_jit
 def observe(P, E, x, t, xe, xed, geometry, measured):
-    """The measured signals of plant state ``x`` at time ``t`` into ``measured`` (13,).
+    """The measured signals of plant state ``x`` at time ``t`` into ``measured`` (MEASURED).
 
     Strokes and stroke rates, tip pose and velocity, and the contact force on the environment at
     ``xe``/``xed``, computed by the same compiled functions that record a run's signals.
     """
     compiled_plant.cylinder_geometry(P, x, geometry[0], geometry[1])
     for i in range(3):
-        measured[i] = geometry[0, i] - P[LENGTH_MIN + i]
-        measured[3 + i] = geometry[1, i] * x[3 + i]
+        measured[_M_STROKE + i] = geometry[0, i] - P[LENGTH_MIN + i]
+        measured[_M_STROKE_RATE + i] = geometry[1, i] * x[X_THETA_DOT + i]
     tx, ty, gamma, vx, vy = compiled_plant._tip_state(P, x)
-    measured[6] = tx
-    measured[7] = ty
-    measured[8] = gamma
-    measured[9] = vx
-    measured[10] = vy
-    compiled_plant.contact_force(P, E, x, t, xe, xed, measured[11:13])
+    measured[_M_TIP] = tx
+    measured[_M_TIP + 1] = ty
+    measured[_M_TIP_GAMMA] = gamma
+    measured[_M_TIP_VELOCITY] = vx
+    measured[_M_TIP_VELOCITY + 1] = vy
+    compiled_plant.contact_force(P, E, x, t, xe, xed, measured[_M_FORCE : _M_FORCE + 2])
 
 
 class Simulator:
