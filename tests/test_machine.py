@@ -593,7 +593,9 @@ def test_sources_are_keyed_by_the_file_keys(paper, data):
         del data[joint]["meter_out_ratio"]  # an optional key left out: its default's reason
     sources = Machine.from_dict(data).sources
     assert set(sources) == set(FIELD_OF_KEY)
-    assert sources["bucket.meter_out_ratio"] == paper.sources["bucket.meter_out_ratio"]  # the default's reason is the file's
+    assert (
+        sources["bucket.meter_out_ratio"] == paper.sources["bucket.meter_out_ratio"]
+    )  # the default's reason is the file's
 
 
 def test_replace_names_the_field_of_a_file_key(paper):

@@ -382,7 +382,6 @@ def contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed):
     return _spring_damper(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
 
 
-
 @kernel
 def ground_force(E, px, py, vx, vy):
     """Fixed-ground contact: force (fx, fy) [N] the tip at (px, py) [m] moving at (vx, vy) [m/s]
