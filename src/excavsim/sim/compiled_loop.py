@@ -2,7 +2,7 @@
 driving the compiled plant core, with no Python per step.
 
 Same algorithm, same order of operations as the readable reference (``cascade.step`` in
-``closed_loop.run_reference``); ``tests/test_closed_loop.py`` holds the two equal. Controller
+``control.cascade_controller.CascadeController``); ``tests/test_closed_loop.py`` holds the two equal. Controller
 parameters travel as one flat float64 array ``C`` and the controller memory as one flat array ``S``,
 for the same reason as the plant core's ``P``: no reference counting, no allocation in the loop.
 Their layouts are declared once, in :mod:`excavsim.control.controller_blocks` (``C``:
@@ -480,7 +480,7 @@ def run_closed_loop(
     MW,
     u,
 ):
-    """The whole closed loop; returns (status, index, ticks done). See closed_loop.run_reference.
+    """The whole closed loop; returns (status, index, ticks done). The tick of :func:`controller_step` and the plant core, per control period.
 
     ``x`` (18,) starts as the initial state and ends as the last; ``work`` (6, 18), ``force`` (2,),
     ``W`` (32, 3), ``J``, ``Jd`` (3, 3), ``MW`` (7, 6) and ``u`` (3,) are scratch (:func:`run`
@@ -530,7 +530,7 @@ def run_closed_loop(
 
 
 def run(setup):
-    """Run a :class:`excavsim.sim.closed_loop.Setup` with the compiled loop; same returns as run_reference."""
+    """Run a :class:`excavsim.sim.closed_loop.Setup` with the compiled loop: (states, outputs, status, where, ticks)."""
     from excavsim.model import plant
 
     params = setup.params
