@@ -29,7 +29,7 @@ CHECKED = [
 # Not covered yet: docs/architecture.md is being written on another branch and may not exist here
 # yet (a path that does not exist matches nothing). Move each entry into CHECKED once its
 # citations are fixed; the aim is an empty list.
-NOT_YET_COVERED = ["docs/architecture.md"]
+NOT_YET_COVERED: list[str] = []  # every file is checked
 # This file names the forbidden patterns in order to test them.
 EXEMPT = ["tests/test_sources.py"]
 
@@ -226,7 +226,8 @@ def test_every_checked_glob_matches_a_file(pattern):
 def test_a_file_not_yet_covered_is_skipped_when_present_and_harmless_when_absent(
     tmp_path, monkeypatch
 ):
-    # docs/architecture.md may not exist yet: absent, its entry removes nothing and fails nothing.
+    # a file listed as not yet covered: absent, its entry removes nothing and fails nothing
+    monkeypatch.setitem(globals(), "NOT_YET_COVERED", ["docs/architecture.md"])
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "model.md").write_text("x", encoding="utf-8")
     (tmp_path / "README.md").write_text("x", encoding="utf-8")
