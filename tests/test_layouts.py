@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import excavsim
-from excavsim.control import cascade
+from excavsim.control import cascade, compiled_cascade
 from excavsim.control.controller_blocks import (
     CONTROLLER_MEMORY,
     CONTROLLER_PARAMS,
@@ -27,7 +27,7 @@ from excavsim.model.layout import Field, Layout
 from excavsim.model.machine import Machine
 from excavsim.model.plant_params import PLANT_PARAMS, core_params, plant_values
 from excavsim.model.plant_state import PLANT_STATE
-from excavsim.sim import closed_loop, compiled_loop
+from excavsim.sim import closed_loop
 
 LAYOUTS = {
     "P": PLANT_PARAMS,
@@ -126,11 +126,11 @@ def test_the_controller_packs_every_parameter_and_memory_field(case):
     memory = memory_values(state)
     S = initial_memory(state)
     _assert_packs_every_field(CONTROLLER_MEMORY, memory, S)
-    C = compiled_loop.pack_controller(params, setup.n_sub)
-    assert C[compiled_loop.ARCH] == (params.architecture is cascade.Architecture.PAPER)
-    assert C[compiled_loop.CARTESIAN] == params.cartesian
-    assert C[compiled_loop.N_SUB] == setup.n_sub
-    assert C[compiled_loop.FF_ON] == (params.feedforward_tde is not None)
+    C = pack_controller(params, setup.n_sub)
+    assert C[compiled_cascade.ARCH] == (params.architecture is cascade.Architecture.PAPER)
+    assert C[compiled_cascade.CARTESIAN] == params.cartesian
+    assert C[compiled_cascade.N_SUB] == setup.n_sub
+    assert C[compiled_cascade.FF_ON] == (params.feedforward_tde is not None)
     np.testing.assert_array_equal(
         CONTROLLER_PARAMS.view(C, "model_inertia").reshape(3, 3),
         params.model_tde.inertia_estimate,
@@ -156,7 +156,7 @@ def test_the_compiled_offsets_are_the_layouts():
             "X_SPOOL_RATE": (PLANT_STATE, "spool_rate"),
             "C_KIND": (CONTACT, "kind"),
         },
-        compiled_loop: {
+        compiled_cascade: {
             "DT_FF": (CONTROLLER_PARAMS, "feedforward_inertia"),
             "S_MT_TAUE": (CONTROLLER_MEMORY, "model_tde_external_torque_prev"),
             "S_FF_Q2": (CONTROLLER_MEMORY, "feedforward_tde_joint_angle_prev2"),
@@ -168,9 +168,9 @@ def test_the_compiled_offsets_are_the_layouts():
     for module, constants in by_name.items():
         for constant, (layout, field) in constants.items():
             assert getattr(module, constant) == layout.offset(field), constant
-    assert compiled_loop.N_CTRL == CONTROLLER_PARAMS.size
-    assert compiled_loop.N_STATE == CONTROLLER_MEMORY.size
-    assert compiled_loop.N_OUT == TICK_OUTPUTS.size
+    assert compiled_cascade.N_CTRL == CONTROLLER_PARAMS.size
+    assert compiled_cascade.N_STATE == CONTROLLER_MEMORY.size
+    assert compiled_cascade.N_OUT == TICK_OUTPUTS.size
 
 
 @pytest.fixture(scope="module")

@@ -28,7 +28,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from excavsim.control import cascade
+from excavsim.control import cascade, compiled_cascade, controller_blocks
 from excavsim.control.cascade_controller import CascadeController
 from excavsim.control.protocol import (
     MEASURED,
@@ -48,7 +48,7 @@ from excavsim.model.environment import (
     FreeSpace,
     SpringDamper,
 )
-from excavsim.sim import closed_loop, compiled_loop
+from excavsim.sim import closed_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
 
@@ -155,10 +155,10 @@ class Simulator:
             state = cascade.init(
                 s.params, self._x[plant.THETA], s.u0, self._x[plant.P_HEAD], self._x[plant.P_ROD]
             )
-            self._C = compiled_loop.pack_controller(s.params, s.n_sub)
+            self._C = controller_blocks.pack_controller(s.params, s.n_sub)
             if self.commands is CommandKind.STROKE:
-                self._C[compiled_loop.CARTESIAN] = 0.0  # the servos alone
-            self._S = compiled_loop.initial_memory(state)
+                self._C[compiled_cascade.CARTESIAN] = 0.0  # the servos alone
+            self._S = controller_blocks.initial_memory(state)
             self._W = np.zeros((32, 3))
             self._J = np.zeros((3, 3))
             self._Jd = np.zeros((3, 3))
@@ -368,7 +368,7 @@ class Simulator:
 
     def _controller_tick(self, k, ref_pos, ref_vel, ref_acc, direction, stroke_ref, row) -> bool:
         """The compiled controller tick (the compiled loop's) on this simulator's memory."""
-        return compiled_loop.controller_step(
+        return compiled_cascade.controller_step(
             self._P, self._E, self._C, self._S, self.setup.t[k], self._x,
             np.ascontiguousarray(self._observation.force),
             ref_pos, ref_vel, ref_acc, self._orientation, direction[0], direction[1],
