@@ -315,3 +315,20 @@ def test_overview_marks_a_stopped_run():
     fig = plots.overview(step(stop_at=1.5))
     assert "STOPPED" in fig._suptitle.get_text()
     assert any("run stopped" in legend_texts(ax) for ax in fig.axes if ax.get_legend())
+
+
+def test_overview_names_a_user_controller():
+    import excavsim
+
+    class Hold:
+        name = "hold-valves"
+
+        def init(self, setup):
+            return setup.u0
+
+        def step(self, state, obs):
+            return state, state
+
+    scenario = excavsim.load_scenario("step-arm").with_value("timing.duration", 0.8)
+    fig = plots.overview(excavsim.simulate(scenario, controller=Hold()))
+    assert "(controller hold-valves)" in fig.get_suptitle()

@@ -477,7 +477,13 @@ def overview(result: Result) -> Figure:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize="x-small")
     status = "complete" if result.stop is None else f"STOPPED: {result.stop.message}"
-    fig.suptitle(f"{_scenario(result)} ({_architecture(result)} architecture): {status}", wrap=True)
+    controller = result.meta.get("controller")
+    driver = (
+        f"controller {controller}"
+        if controller not in (None, "cascade")
+        else f"{_architecture(result)} architecture"
+    )
+    fig.suptitle(f"{_scenario(result)} ({driver}): {status}", wrap=True)
     return fig
 
 
