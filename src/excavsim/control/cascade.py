@@ -33,7 +33,7 @@ import numpy as np
 
 from excavsim.control import contour, impedance, servo, tde
 from excavsim.control.valve_feedforward import valve_feedforward
-from excavsim.model import dynamics, kinematics, linkage
+from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import ContactModel
 from excavsim.model.machine import Machine
 
@@ -175,11 +175,7 @@ def _advance_model(params: CascadeParams, t0, q, qd, torque, ref: Reference):
         force = _model_force(params, t, y[:3], y[3:], env, ref.env_velocity)
         return np.concatenate([y[3:], dynamics.acceleration(m, y[:3], y[3:], torque, force)])
 
-    k1 = f(t0, x)
-    k2 = f(t0 + 0.5 * h, x + 0.5 * h * k1)
-    k3 = f(t0 + 0.5 * h, x + 0.5 * h * k2)
-    k4 = f(t0 + h, x + h * k3)
-    x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x = plant.rk4_step(f, t0, x, h)  # the one RK4 step of the Python path
     return x[:3], x[3:]
 
 
