@@ -26,9 +26,11 @@ from __future__ import annotations
 import copy
 import dataclasses
 import enum
+import functools
 import json
 import math
 import re
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -51,8 +53,6 @@ from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machin
 _SAMPLE_SPACING = 0.01
 # Relative tolerance of "control_period is a whole multiple of plant_step".
 _MULTIPLE_TOLERANCE = 1e-9
-#: The windows a ``[scoring]`` section may give, each ``{ value = [start, end], unit = "s" }``.
-SCORING_WINDOWS = ("tracking", "force", "after_motion")
 
 
 class ScenarioError(ValueError):
@@ -292,6 +292,496 @@ class ControllerSpec:
     servo: ServoSpec
     contour: ContourSpec
     tde_feedforward: TdeFeedforwardSpec
+
+
+# ------------------------------------------------------------------------------------ the schema
+@dataclass(frozen=True)
+class KeySpec:
+    """One key of the scenario file: where it is, what fills it and what it must obey.
+
+    ``form`` says how the key is written and read:
+
+    - ``"quantity"``: ``{ value = ..., unit = "..." }`` of the unit family ``kind``
+      (:data:`excavsim.files.units.UNITS`), a scalar (``shape`` ``()``) or a list of
+      ``shape[0]`` numbers named ``elements``, every number obeying ``rule``;
+    - ``"points"``: a quantity whose value is a list of [x, y] pairs (``shape`` ``(-1, 2)``);
+    - ``"sinusoid"``: one ``{ offset, amplitude, angular_frequency, unit }`` table per element,
+      under the keys ``<key>_<element>`` (``stiffness_x``, ``stiffness_y``); ``rule`` is the
+      offset's;
+    - ``"choice"``: a text, one of ``choices`` (an enum class, or texts read as their index);
+    - ``"bool"``, ``"text"``; ``"machine"`` (a machine name or file), ``"table"`` (free
+      tables).
+
+    ``field`` is the dotted path of the :class:`Scenario` field the key fills (None: none).
+    ``optional``: the key may be left out (then ``default``, when not None, is its value);
+    ``when`` words when the key is used (empty: always); ``meaning`` is one line for the docs.
+    """
+
+    key: str  # the dotted TOML key
+    field: str | None
+    form: str = "quantity"
+    kind: str = ""
+    shape: tuple[int, ...] = ()
+    elements: tuple[str, ...] = ()
+    rule: str = ANY
+    choices: type[enum.Enum] | tuple[str, ...] | None = None
+    optional: bool = False
+    default: Any = None
+    when: str = ""
+    meaning: str = ""
+
+    @property
+    def name(self) -> str:
+        """The key inside its table (the last part of ``key``)."""
+        return self.key.rsplit(".", 1)[-1]
+
+    @property
+    def table(self) -> str:
+        """The dotted key of the table the key is in ("" for the top level)."""
+        return self.key.rpartition(".")[0]
+
+    @property
+    def file_names(self) -> tuple[str, ...]:
+        """The key(s) the file writes inside the table: one, or one per sinusoid element."""
+        if self.form == "sinusoid":
+            return tuple(f"{self.name}_{e}" for e in self.elements)
+        return (self.name,)
+
+    @property
+    def write_kind(self) -> str:
+        """How :meth:`Scenario.replace` writes the field: a unit kind or the value's type."""
+        if self.form == "sinusoid":
+            return f"sinusoids:{self.kind}"
+        if self.form == "choice":
+            return "enum" if isinstance(self.choices, type) else "joint"
+        if self.form in ("text", "bool"):
+            return self.form
+        return self.kind
+
+
+_XY = ("x", "y")
+_TIP = 'path.kind is "line" or "polyline"'
+_STEP = 'path.kind = "stroke-step"'
+_SPRING = 'environment.kind = "spring-damper"'
+_GROUND = 'environment.kind = "fixed-ground"'
+_P, _N, _A = POSITIVE, NON_NEGATIVE, ANY
+
+
+def _q(key: str, field: str | None, kind: str, rule: str, meaning: str, **kw: Any) -> KeySpec:
+    return KeySpec(key, field, "quantity", kind, rule=rule, meaning=meaning, **kw)
+
+
+#: THE scenario file's keys, in the order they are read: TOML key, the Scenario field it fills,
+#: its form, unit kind, shape, rule, whether optional, when it is used and its meaning. The allowed
+#: keys of every table, the values a reader reads generically (quantities, vectors, switches, the
+#: controller's sections as a whole), the field -> TOML table of Scenario.replace and the key table
+#: of docs/parts/scenarios.md (scripts/scenario_keys.py --write; tests/test_docs.py keeps it
+#: current) all come from here. The cross-field rules are written by hand in the readers.
+SCHEMA: tuple[KeySpec, ...] = (
+    KeySpec(
+        "name", "name", "text", meaning="the scenario's name; the built-ins use their file name"
+    ),
+    KeySpec(
+        "description",
+        "description",
+        "text",
+        optional=True,
+        default="",
+        meaning="one line for listings",
+    ),
+    KeySpec(
+        "machine",
+        "machine",
+        "machine",
+        meaning='a built-in machine name ("paper") or a path to a machine .toml, relative to the '
+        "scenario file's folder",
+    ),
+    KeySpec(
+        "machine_overrides",
+        None,
+        "table",
+        optional=True,
+        meaning="changed machine values in tables that mirror the machine file, e.g. "
+        '`[machine_overrides.boom]` `mass = { value = 1300, unit = "kg" }`; '
+        '`with_value("machine.…")` writes these',
+    ),
+    _q("timing.duration", "timing.duration", "time", _P, "T_end, the run's length"),
+    _q(
+        "timing.control_period",
+        "timing.control_period",
+        "time",
+        _P,
+        "δ, the period of every control loop (the command is held between ticks); a whole "
+        "multiple of h, at most T_end",
+    ),
+    _q("timing.plant_step", "timing.plant_step", "time", _P, "h, the fixed RK4 step of the plant"),
+    KeySpec("path.kind", "path.kind", "choice", choices=PathKind, meaning="the task"),
+    KeySpec(
+        "path.points",
+        "path.points",
+        "points",
+        "length",
+        (-1, 2),
+        when=_TIP,
+        meaning="the vertices in the order of travel: exactly 2 for `line`, at least 2 for "
+        "`polyline`, consecutive ones different",
+    ),
+    _q(
+        "path.start_time",
+        "path.start_time",
+        "time",
+        _N,
+        "start of the quintic time law over [start, end] (`polyline` stops at each corner)",
+        when=_TIP,
+    ),
+    _q(
+        "path.end_time",
+        "path.end_time",
+        "time",
+        _P,
+        "end of the motion, after the start and at most T_end; the path then holds",
+        when=_TIP,
+    ),
+    _q(
+        "path.orientation",
+        "path.orientation",
+        "angle",
+        _A,
+        "γ_r, the constant bucket angle along the path",
+        when=_TIP,
+    ),
+    KeySpec(
+        "stroke_step.joint",
+        "stroke_step.joint",
+        "choice",
+        choices=JOINTS,
+        when=_STEP,
+        meaning="the cylinder that steps; the others hold",
+    ),
+    _q(
+        "stroke_step.size",
+        "stroke_step.size",
+        "length",
+        _A,
+        "the step of the stroke reference, ≠ 0; positive extends",
+        when=_STEP,
+    ),
+    _q(
+        "stroke_step.time",
+        "stroke_step.time",
+        "time",
+        _N,
+        "when the step is applied, before T_end",
+        when=_STEP,
+    ),
+    _q(
+        "stroke_step.pose",
+        "stroke_step.pose",
+        "angle",
+        _A,
+        "the initial joint angles (θ1, θ2, θ3); the machine starts there at rest",
+        shape=(3,),
+        elements=JOINTS,
+        when=_STEP,
+    ),
+    KeySpec(
+        "environment.enabled",
+        "environment.enabled",
+        "bool",
+        meaning="`false` means free space; the other environment keys may then be left out",
+    ),
+    KeySpec(
+        "environment.kind",
+        "environment.kind",
+        "choice",
+        choices=ContactKind,
+        optional=True,
+        default=ContactKind.SPRING_DAMPER,
+        meaning="the contact law: the paper's Eq. (24) on the path, or a fixed ground "
+        "(docs/parts/hydraulics_environment.md); the keys of the other kind are rejected",
+    ),
+    KeySpec(
+        "environment.unilateral",
+        "environment.unilateral",
+        "bool",
+        when=_SPRING,
+        meaning="`true` clips each axis to F_e,i = min(·, 0), so the surface only pushes; "
+        "`false` is bilateral, the paper's law",
+    ),
+    _q(
+        "environment.offset",
+        "environment.offset",
+        "length",
+        _A,
+        "Δ_e: the environment lies at X_e(t) = X_r(t) + Δ_e",
+        shape=(2,),
+        elements=_XY,
+        when=_SPRING,
+    ),
+    KeySpec(
+        "environment.stiffness",
+        "environment.stiffness",
+        "sinusoid",
+        "stiffness",
+        (2,),
+        _XY,
+        _P,
+        when=_SPRING,
+        meaning="K_e(t) per axis (Eq. 24); offset > 0, |amplitude| ≤ offset",
+    ),
+    KeySpec(
+        "environment.damping",
+        "environment.damping",
+        "sinusoid",
+        "damping",
+        (2,),
+        _XY,
+        _N,
+        when=_SPRING,
+        meaning="B_e(t) per axis; |amplitude| ≤ offset",
+    ),
+    KeySpec(
+        "environment.profile",
+        "environment.ground.profile",
+        "points",
+        "length",
+        (-1, 2),
+        when=_GROUND,
+        meaning=f"2 to {MAX_GROUND_VERTICES} vertices in the world frame, x strictly increasing; "
+        "the ground is below the line, which continues along its end segments",
+    ),
+    _q(
+        "environment.normal_stiffness",
+        "environment.ground.normal_stiffness",
+        "stiffness",
+        _P,
+        "k_n, the ground's normal stiffness",
+        when=_GROUND,
+    ),
+    _q(
+        "environment.normal_damping",
+        "environment.ground.normal_damping",
+        "damping",
+        _N,
+        "b_n, the ground's normal damping",
+        when=_GROUND,
+    ),
+    _q(
+        "environment.friction_coefficient",
+        "environment.ground.friction_coefficient",
+        "dimensionless",
+        _N,
+        "Coulomb μ",
+        when=_GROUND,
+    ),
+    _q(
+        "environment.slip_velocity",
+        "environment.ground.slip_velocity",
+        "velocity",
+        _P,
+        "v_s of the regularised friction μF_n tanh(v_t/v_s)",
+        when=_GROUND,
+    ),
+    _q(
+        "force.desired",
+        "desired_force",
+        "force",
+        _A,
+        "F_d, the force the tip should exert on the environment; negative y presses down. "
+        "Required when the environment is enabled, else 0",
+        shape=(2,),
+        elements=_XY,
+        optional=True,
+    ),
+    KeySpec(
+        "controller.architecture",
+        "controller.architecture",
+        "choice",
+        choices=Architecture,
+        meaning="Mode B, docs/basis.md §4.8 (impedance on a rigid-body reference model that the "
+        "plant tracks), or Mode A, docs/basis.md §4 (admittance through the hydraulics)",
+    ),
+    _q(
+        "controller.impedance.mass",
+        "controller.impedance.mass",
+        "mass",
+        _P,
+        "the target M (Eqs. 20–21)",
+        shape=(2,),
+        elements=_XY,
+    ),
+    _q(
+        "controller.impedance.damping",
+        "controller.impedance.damping",
+        "damping",
+        _P,
+        "the target B (Eqs. 20–21)",
+        shape=(2,),
+        elements=_XY,
+    ),
+    _q(
+        "controller.impedance.adaptation_gain",
+        "controller.impedance.adaptation_gain",
+        "dimensionless",
+        _N,
+        "η of the adaptive law, applied once per tick",
+    ),
+    _q(
+        "controller.reference_model.orientation_kp",
+        "controller.reference_model.orientation_kp",
+        "per_second_squared",
+        _P,
+        "Mode B: K_P of the reference model's PD on γ",
+    ),
+    _q(
+        "controller.reference_model.orientation_kd",
+        "controller.reference_model.orientation_kd",
+        "per_second",
+        _P,
+        "Mode B: K_D of the reference model's PD on γ",
+    ),
+    _q(
+        "controller.reference_model.inertia_estimate_scale",
+        "controller.reference_model.inertia_estimate_scale",
+        "dimensionless",
+        _P,
+        "Mode B: the model's TDE uses D̃ = scale·diag D(θ0)",
+    ),
+    KeySpec(
+        "controller.servo.kind",
+        "controller.servo.kind",
+        "choice",
+        choices=ServoKind,
+        meaning="the nonlinear PI of Eq. (15), or the linear PI baseline (a → ∞)",
+    ),
+    _q(
+        "controller.servo.proportional_gain",
+        "controller.servo.proportional_gain",
+        "gain_v_per_m",
+        _P,
+        "K_p per cylinder",
+        shape=(3,),
+        elements=JOINTS,
+    ),
+    _q(
+        "controller.servo.integral_gain",
+        "controller.servo.integral_gain",
+        "gain_v_per_m_s",
+        _P,
+        "K_i per cylinder",
+        shape=(3,),
+        elements=JOINTS,
+    ),
+    _q(
+        "controller.servo.feedforward_gain",
+        "controller.servo.feedforward_gain",
+        "time_squared",
+        _N,
+        "K_ff, the gain of the stroke acceleration inside the integral",
+        shape=(3,),
+        elements=JOINTS,
+    ),
+    _q(
+        "controller.servo.leak_constant",
+        "controller.servo.leak_constant",
+        "speed_squared",
+        _P,
+        "a, the NPI leak (unused by `pi`)",
+    ),
+    KeySpec(
+        "controller.contour.enabled",
+        "controller.contour.enabled",
+        "bool",
+        meaning="the contour compensation of Eqs. 16–18",
+    ),
+    _q(
+        "controller.contour.weights",
+        "controller.contour.weights",
+        "dimensionless",
+        _N,
+        "the contour weights",
+        shape=(2,),
+        elements=("W1", "W2"),
+    ),
+    KeySpec(
+        "controller.tde_feedforward.enabled",
+        "controller.tde_feedforward.enabled",
+        "bool",
+        meaning="Mode A's optional TDE valve feed-forward (docs/basis.md §4.6)",
+    ),
+    _q(
+        "controller.tde_feedforward.inertia_estimate_scale",
+        "controller.tde_feedforward.inertia_estimate_scale",
+        "dimensionless",
+        _P,
+        "Mode A: the feed-forward uses D̃ = scale·diag D(θ0)",
+    ),
+    _q(
+        "scoring.tracking",
+        "scoring.tracking",
+        "time",
+        _N,
+        "the contour, tracking and stroke errors' window; start < end ≤ T_end. Default: "
+        "[path.start_time + 0.5 s, path.end_time]",
+        shape=(2,),
+        elements=("start", "end"),
+        optional=True,
+        when=_TIP,
+    ),
+    _q(
+        "scoring.force",
+        "scoring.force",
+        "time",
+        _N,
+        "the force errors' window; start < end ≤ T_end. Default: [2 s, min(8 s, timing.duration)]",
+        shape=(2,),
+        elements=("start", "end"),
+        optional=True,
+        when=_TIP,
+    ),
+    _q(
+        "scoring.after_motion",
+        "scoring.after_motion",
+        "time",
+        _N,
+        "the force errors' window after the motion; start < end ≤ T_end. Default: "
+        "[path.end_time, timing.duration]",
+        shape=(2,),
+        elements=("start", "end"),
+        optional=True,
+        when=_TIP,
+    ),
+)
+#: SCHEMA by dotted TOML key.
+KEYS: Mapping[str, KeySpec] = MappingProxyType({spec.key: spec for spec in SCHEMA})
+
+
+def _children(table: str) -> tuple[str, ...]:
+    """The keys and sub-tables of ``table`` ("" for the top level) that SCHEMA gives, in order."""
+    prefix = f"{table}." if table else ""
+    out: dict[str, None] = {}
+    for spec in SCHEMA:
+        if spec.key.startswith(prefix):
+            rest = spec.key[len(prefix) :]
+            if "." in rest:
+                out[rest.split(".", 1)[0]] = None
+            else:
+                out.update(dict.fromkeys(spec.file_names))
+    return tuple(out)
+
+
+def _allowed(table: str) -> set[str]:
+    """The keys ``table`` may hold: what :meth:`Reader.check_keys` checks."""
+    return set(_children(table))
+
+
+def _names_when(table: str, when: str) -> tuple[str, ...]:
+    """The file keys of ``table`` used only when ``when``."""
+    return tuple(n for s in SCHEMA if s.table == table and s.when == when for n in s.file_names)
+
+
+#: The windows a ``[scoring]`` section may give, each ``{ value = [start, end], unit = "s" }``.
+SCORING_WINDOWS = _children("scoring")
 
 
 @dataclass(frozen=True)
@@ -538,19 +1028,7 @@ def _builtin_path(name: str) -> Path:
 
 
 # ------------------------------------------------------------------------------------ reading
-_TOP_KEYS = {
-    "name",
-    "description",
-    "machine",
-    "machine_overrides",
-    "timing",
-    "path",
-    "stroke_step",
-    "environment",
-    "force",
-    "controller",
-    "scoring",
-}
+_TOP_KEYS = _allowed("")
 _STEP_KIND = '"stroke-step"'
 
 
@@ -569,8 +1047,8 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
     environment = _read_environment(r, data, timing)
     if "force" in data or environment.enabled:
         force = r.section(data, "force")
-        r.check_keys(force, "force", {"desired"})
-        desired = r.vector(force, "force.desired", "desired", "force", 2, ANY, ("x", "y"))
+        r.check_keys(force, "force", _allowed("force"))
+        desired = _get(r, force, "force.desired")
     else:
         desired = np.zeros(2)
     controller = _read_controller(r, data)
@@ -622,6 +1100,50 @@ def _choice(r: Reader, table: Mapping, where: str, key: str, allowed: tuple[str,
 
 def _enum(r: Reader, table: Mapping, where: str, key: str, kind: type[enum.Enum]):
     return kind(_choice(r, table, where, key, tuple(m.value for m in kind)))
+
+
+def _get(r: Reader, table: Mapping, key: str) -> Any:
+    """The value of the SCHEMA key ``key`` (dotted) from its ``table``, read by its form, unit
+    kind, shape and rule; an optional key with a default takes it when the table leaves it out."""
+    spec = KEYS[key]
+    if spec.optional and spec.default is not None and spec.name not in table:
+        return spec.default
+    if spec.form == "bool":
+        return _flag(r, table, key, spec.name)
+    if spec.form == "choice":
+        if isinstance(spec.choices, type):
+            return _enum(r, table, key, spec.name, spec.choices)
+        assert spec.choices is not None
+        return spec.choices.index(_choice(r, table, key, spec.name, spec.choices))
+    if spec.form == "quantity" and not spec.shape:
+        return r.quantity(table, key, spec.name, spec.kind, spec.rule)
+    if spec.form == "quantity" and len(spec.shape) == 1:
+        return r.vector(table, key, spec.name, spec.kind, spec.shape[0], spec.rule, spec.elements)
+    raise TypeError(f"{key}: a {spec.form} key is read by hand, not by _get")
+
+
+def _read_part(r: Reader, data: Mapping, where: str, cls: type) -> Any:
+    """``cls`` built from the table ``where`` (dotted) of ``data``: its keys checked against
+    SCHEMA, then every key read by :func:`_get` and every sub-table by this function (as the
+    field of that name, of its annotated class), in SCHEMA order."""
+    parent, _, name = where.rpartition(".")
+    table = r.section(data, name, f"{parent}." if parent else "")
+    r.check_keys(table, where, _allowed(where))
+    values = {}
+    for child in _children(where):
+        key = f"{where}.{child}"
+        if key in KEYS:
+            field_path = KEYS[key].field
+            assert field_path is not None
+            values[field_path.rsplit(".", 1)[-1]] = _get(r, table, key)
+        else:
+            values[child] = _read_part(r, table, key, _field_types(cls)[child])
+    return cls(**values)
+
+
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
 # ----------------------------------------------------------------- machine
@@ -690,11 +1212,8 @@ def _apply_overrides(r: Reader, target: dict, overrides: Mapping, where: str, mp
 
 # ----------------------------------------------------------------- timing
 def _read_timing(r: Reader, data: Mapping) -> Timing:
-    t = r.section(data, "timing")
-    r.check_keys(t, "timing", {"duration", "control_period", "plant_step"})
-    duration = r.quantity(t, "timing.duration", "duration", "time", POSITIVE)
-    period = r.quantity(t, "timing.control_period", "control_period", "time", POSITIVE)
-    step = r.quantity(t, "timing.plant_step", "plant_step", "time", POSITIVE)
+    timing: Timing = _read_part(r, data, "timing", Timing)
+    duration, period, step = timing.duration, timing.control_period, timing.plant_step
     ratio = period / step
     n = round(ratio)
     if n < 1 or abs(ratio - n) > _MULTIPLE_TOLERANCE * ratio:
@@ -708,7 +1227,7 @@ def _read_timing(r: Reader, data: Mapping) -> Timing:
             "timing.control_period",
             f"must not exceed timing.duration ({duration:g} s), got {period:g} s",
         )
-    return Timing(duration, period, step)
+    return timing
 
 
 # ----------------------------------------------------------------- task
@@ -716,7 +1235,7 @@ def _read_task(
     r: Reader, data: Mapping, machine: Machine, timing: Timing
 ) -> tuple[PathSpec, StrokeStepSpec | None]:
     p = r.section(data, "path")
-    kind = _enum(r, p, "path.kind", "kind", PathKind)
+    kind = _get(r, p, "path.kind")
     if kind is PathKind.STROKE_STEP:
         for key in p:
             if key != "kind":
@@ -735,10 +1254,10 @@ def _read_task(
             "stroke_step",
             f"only used with path.kind = {_STEP_KIND}; remove the [stroke_step] table",
         )
-    r.check_keys(p, "path", {"kind", "points", "start_time", "end_time", "orientation"})
+    r.check_keys(p, "path", _allowed("path"))
     points = _read_points(r, p, kind)
-    start = r.quantity(p, "path.start_time", "start_time", "time", NON_NEGATIVE)
-    end = r.quantity(p, "path.end_time", "end_time", "time", POSITIVE)
+    start = _get(r, p, "path.start_time")
+    end = _get(r, p, "path.end_time")
     if not end > start:
         raise r.fail("path.end_time", f"must be after path.start_time ({start:g} s), got {end:g} s")
     if end > timing.duration:
@@ -747,13 +1266,13 @@ def _read_task(
             f"must not be after the run's end, timing.duration ({timing.duration:g} s), got "
             f"{end:g} s",
         )
-    orientation = r.quantity(p, "path.orientation", "orientation", "angle", ANY)
+    orientation = _get(r, p, "path.orientation")
     return PathSpec(kind, points, start, end, orientation), None
 
 
 def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
     where = "path.points"
-    entry = r.entry(p, where, "points", "length")
+    entry = r.entry(p, where, "points", KEYS[where].kind)
     values = entry["value"]
     if not isinstance(values, list):
         raise r.fail(where, f"value must be a list of [x, y] points, got {values!r}")
@@ -789,19 +1308,19 @@ def _point_list(r: Reader, where: str, values: list, unit: Any, name: str) -> np
 
 def _read_stroke_step(r: Reader, data: Mapping, machine: Machine, timing: Timing) -> StrokeStepSpec:
     s = r.section(data, "stroke_step")
-    r.check_keys(s, "stroke_step", {"joint", "size", "time", "pose"})
-    joint = JOINTS.index(_choice(r, s, "stroke_step.joint", "joint", JOINTS))
-    size = r.quantity(s, "stroke_step.size", "size", "length", ANY)
+    r.check_keys(s, "stroke_step", _allowed("stroke_step"))
+    joint = _get(r, s, "stroke_step.joint")
+    size = _get(r, s, "stroke_step.size")
     if size == 0.0:
         raise r.fail("stroke_step.size", "must not be zero (a step of 0 mm tests nothing)")
-    time = r.quantity(s, "stroke_step.time", "time", "time", NON_NEGATIVE)
+    time = _get(r, s, "stroke_step.time")
     if not time < timing.duration:
         raise r.fail(
             "stroke_step.time",
             f"must be before the run's end, timing.duration ({timing.duration:g} s), got "
             f"{time:g} s",
         )
-    pose = r.vector(s, "stroke_step.pose", "pose", "angle", 3, ANY, JOINTS)
+    pose = _get(r, s, "stroke_step.pose")
     for i, j in enumerate(JOINTS):
         lo, hi = machine.joint_min[i], machine.joint_max[i]
         if not lo <= pose[i] <= hi:
@@ -838,8 +1357,10 @@ def _read_stroke_step(r: Reader, data: Mapping, machine: Machine, timing: Timing
 _SINUSOID_PARTS = {"offset", "amplitude", "angular_frequency", "unit", "frequency_unit", "source"}
 
 
-def _read_sinusoid(r: Reader, env: Mapping, key: str, kind: str, name: str) -> Sinusoid:
-    where = f"environment.{key}"
+def _read_sinusoid(r: Reader, env: Mapping, spec: KeySpec, axis: int) -> Sinusoid:
+    """Element ``axis`` of the sinusoid key ``spec``: offset obeying ``spec.rule``, >= 0 for all t."""
+    key, kind, name = spec.file_names[axis], spec.kind, spec.name
+    where = f"{spec.table}.{key}"
     example = next(iter(UNITS[kind]))
     form = f'{{ offset = ..., amplitude = ..., angular_frequency = ..., unit = "{example}" }}'
     if key not in env:
@@ -864,7 +1385,7 @@ def _read_sinusoid(r: Reader, env: Mapping, key: str, kind: str, name: str) -> S
     if omega < 0.0:
         raise r.fail(where, f"angular_frequency must not be negative (>= 0), got {omega:g} rad/s")
     shown = f"offset {entry['offset']!r} {unit}"
-    if name == "stiffness" and not offset > 0.0:
+    if spec.rule == POSITIVE and not offset > 0.0:
         raise r.fail(where, f"offset must be positive (> 0), got {shown}")
     if offset < 0.0:
         raise r.fail(where, f"offset must not be negative (>= 0), got {shown}")
@@ -877,21 +1398,8 @@ def _read_sinusoid(r: Reader, env: Mapping, key: str, kind: str, name: str) -> S
     return Sinusoid(offset, amplitude, omega)
 
 
-_SPRING_DAMPER_KEYS = (
-    "unilateral",
-    "offset",
-    "stiffness_x",
-    "stiffness_y",
-    "damping_x",
-    "damping_y",
-)
-_GROUND_KEYS = (
-    "profile",
-    "normal_stiffness",
-    "normal_damping",
-    "friction_coefficient",
-    "slip_velocity",
-)
+_SPRING_DAMPER_KEYS = _names_when("environment", _SPRING)
+_GROUND_KEYS = _names_when("environment", _GROUND)
 _GROUND_KIND = '"fixed-ground"'
 
 
@@ -899,7 +1407,7 @@ def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSp
     env = r.section(data, "environment")
     kind = ContactKind.SPRING_DAMPER
     if "kind" in env:
-        kind = _enum(r, env, "environment.kind", "kind", ContactKind)
+        kind = _get(r, env, "environment.kind")
     fixed = kind is ContactKind.FIXED_GROUND
     for key in env:
         if fixed and key in _SPRING_DAMPER_KEYS:
@@ -911,8 +1419,8 @@ def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSp
         if not fixed and key in _GROUND_KEYS:
             raise r.fail(f"environment.{key}", f"only used with kind = {_GROUND_KIND}")
     keys = _GROUND_KEYS if fixed else _SPRING_DAMPER_KEYS
-    r.check_keys(env, "environment", {"enabled", "kind", *keys})
-    enabled = _flag(r, env, "environment.enabled", "enabled")
+    r.check_keys(env, "environment", {*_names_when("environment", ""), *keys})
+    enabled = _get(r, env, "environment.enabled")
     zero = Sinusoid(0.0, 0.0, 0.0)
     if not enabled and set(env) - {"kind"} == {"enabled"}:
         return EnvironmentSpec(False, (zero, zero), (zero, zero), False, np.zeros(2))
@@ -921,23 +1429,18 @@ def _read_environment(r: Reader, data: Mapping, timing: Timing) -> EnvironmentSp
         return EnvironmentSpec(
             enabled, (zero, zero), (zero, zero), False, np.zeros(2), kind, ground
         )
-    unilateral = _flag(r, env, "environment.unilateral", "unilateral")
-    offset = r.vector(env, "environment.offset", "offset", "length", 2, ANY, ("x", "y"))
-    stiffness = (
-        _read_sinusoid(r, env, "stiffness_x", "stiffness", "stiffness"),
-        _read_sinusoid(r, env, "stiffness_y", "stiffness", "stiffness"),
-    )
-    damping = (
-        _read_sinusoid(r, env, "damping_x", "damping", "damping"),
-        _read_sinusoid(r, env, "damping_y", "damping", "damping"),
-    )
+    unilateral = _get(r, env, "environment.unilateral")
+    offset = _get(r, env, "environment.offset")
+    k, b = KEYS["environment.stiffness"], KEYS["environment.damping"]
+    stiffness = (_read_sinusoid(r, env, k, 0), _read_sinusoid(r, env, k, 1))
+    damping = (_read_sinusoid(r, env, b, 0), _read_sinusoid(r, env, b, 1))
     return EnvironmentSpec(enabled, stiffness, damping, unilateral, offset)
 
 
 def _read_ground(r: Reader, env: Mapping) -> FixedGround:
     """The fixed ground of ``[environment]`` (kind = "fixed-ground"): its profile and law."""
     where = "environment.profile"
-    entry = r.entry(env, where, "profile", "length")
+    entry = r.entry(env, where, "profile", KEYS[where].kind)
     values = entry["value"]
     if not isinstance(values, list):
         raise r.fail(where, f"value must be a list of [x, y] vertices, got {values!r}")
@@ -953,93 +1456,20 @@ def _read_ground(r: Reader, env: Mapping) -> FixedGround:
                 f"the vertices' x must increase (the ground lies below the line): vertex {i + 2} "
                 f"at x = {profile[i + 1, 0]:g} m follows vertex {i + 1} at x = {profile[i, 0]:g} m",
             )
-    e = "environment."
     return FixedGround(
         profile,
-        r.quantity(env, e + "normal_stiffness", "normal_stiffness", "stiffness", POSITIVE),
-        r.quantity(env, e + "normal_damping", "normal_damping", "damping", NON_NEGATIVE),
-        r.quantity(
-            env, e + "friction_coefficient", "friction_coefficient", "dimensionless", NON_NEGATIVE
-        ),
-        r.quantity(env, e + "slip_velocity", "slip_velocity", "velocity", POSITIVE),
+        _get(r, env, "environment.normal_stiffness"),
+        _get(r, env, "environment.normal_damping"),
+        _get(r, env, "environment.friction_coefficient"),
+        _get(r, env, "environment.slip_velocity"),
     )
 
 
 # ----------------------------------------------------------------- controller
 def _read_controller(r: Reader, data: Mapping) -> ControllerSpec:
-    c = r.section(data, "controller")
-    parts = {"impedance", "reference_model", "servo", "contour", "tde_feedforward"}
-    r.check_keys(c, "controller", {"architecture"} | parts)
-    architecture = _enum(r, c, "controller.architecture", "architecture", Architecture)
-    pre = "controller."
-    xy = ("x", "y")
-
-    imp = r.section(c, "impedance", pre)
-    w = "controller.impedance"
-    r.check_keys(imp, w, {"mass", "damping", "adaptation_gain"})
-    impedance = ImpedanceSpec(
-        mass=r.vector(imp, f"{w}.mass", "mass", "mass", 2, POSITIVE, xy),
-        damping=r.vector(imp, f"{w}.damping", "damping", "damping", 2, POSITIVE, xy),
-        adaptation_gain=r.quantity(
-            imp, f"{w}.adaptation_gain", "adaptation_gain", "dimensionless", NON_NEGATIVE
-        ),
-    )
-
-    ref = r.section(c, "reference_model", pre)
-    w = "controller.reference_model"
-    r.check_keys(ref, w, {"orientation_kp", "orientation_kd", "inertia_estimate_scale"})
-    reference_model = ReferenceModelSpec(
-        orientation_kp=r.quantity(
-            ref, f"{w}.orientation_kp", "orientation_kp", "per_second_squared", POSITIVE
-        ),
-        orientation_kd=r.quantity(
-            ref, f"{w}.orientation_kd", "orientation_kd", "per_second", POSITIVE
-        ),
-        inertia_estimate_scale=r.quantity(
-            ref, f"{w}.inertia_estimate_scale", "inertia_estimate_scale", "dimensionless", POSITIVE
-        ),
-    )
-
-    sv = r.section(c, "servo", pre)
-    w = "controller.servo"
-    gains = {"proportional_gain", "integral_gain", "feedforward_gain", "leak_constant"}
-    r.check_keys(sv, w, {"kind"} | gains)
-    servo = ServoSpec(
-        kind=_enum(r, sv, f"{w}.kind", "kind", ServoKind),
-        proportional_gain=r.vector(
-            sv, f"{w}.proportional_gain", "proportional_gain", "gain_v_per_m", 3, POSITIVE, JOINTS
-        ),
-        integral_gain=r.vector(
-            sv, f"{w}.integral_gain", "integral_gain", "gain_v_per_m_s", 3, POSITIVE, JOINTS
-        ),
-        feedforward_gain=r.vector(
-            sv, f"{w}.feedforward_gain", "feedforward_gain", "time_squared", 3, NON_NEGATIVE, JOINTS
-        ),
-        leak_constant=r.quantity(
-            sv, f"{w}.leak_constant", "leak_constant", "speed_squared", POSITIVE
-        ),
-    )
-
-    co = r.section(c, "contour", pre)
-    w = "controller.contour"
-    r.check_keys(co, w, {"enabled", "weights"})
-    contour = ContourSpec(
-        enabled=_flag(r, co, f"{w}.enabled", "enabled"),
-        weights=r.vector(
-            co, f"{w}.weights", "weights", "dimensionless", 2, NON_NEGATIVE, ("W1", "W2")
-        ),
-    )
-
-    ff = r.section(c, "tde_feedforward", pre)
-    w = "controller.tde_feedforward"
-    r.check_keys(ff, w, {"enabled", "inertia_estimate_scale"})
-    tde_feedforward = TdeFeedforwardSpec(
-        enabled=_flag(r, ff, f"{w}.enabled", "enabled"),
-        inertia_estimate_scale=r.quantity(
-            ff, f"{w}.inertia_estimate_scale", "inertia_estimate_scale", "dimensionless", POSITIVE
-        ),
-    )
-    return ControllerSpec(architecture, impedance, reference_model, servo, contour, tde_feedforward)
+    """``[controller]`` and its sections, every key read as SCHEMA gives it."""
+    controller: ControllerSpec = _read_part(r, data, "controller", ControllerSpec)
+    return controller
 
 
 # ----------------------------------------------------------------- scoring windows
@@ -1058,14 +1488,14 @@ def _read_scoring(r: Reader, data: Mapping, path: PathSpec, timing: Timing) -> W
     if "scoring" not in data:
         return rule
     table = r.section(data, "scoring")
-    r.check_keys(table, "scoring", set(SCORING_WINDOWS))
+    r.check_keys(table, "scoring", _allowed("scoring"))
     windows = {}
     for key in SCORING_WINDOWS:
         if key not in table:
             windows[key] = getattr(rule, key)
             continue
         where = f"scoring.{key}"
-        start, end = r.vector(table, where, key, "time", 2, NON_NEGATIVE, ("start", "end"))
+        start, end = _get(r, table, where)
         shown = f"{table[key]['value']!r} {table[key]['unit']}"
         if not start < end:
             raise r.fail(where, f"start must be before end, got {shown}")
@@ -1281,89 +1711,12 @@ def _get_path(obj: Any, path: tuple[str, ...]) -> Any:
     return obj
 
 
-# Dataclass field path -> (TOML key path, unit kind or value type) for the leaves.
+# Dataclass field path -> (TOML key path, unit kind or value type) for the leaves, from SCHEMA
+# (the machine is written by name in Scenario.replace; [machine_overrides] fills no field).
 _FIELD_TOML: dict[tuple[str, ...], tuple[tuple[str, ...], str]] = {
-    ("name",): (("name",), "text"),
-    ("description",): (("description",), "text"),
-    ("timing", "duration"): (("timing", "duration"), "time"),
-    ("timing", "control_period"): (("timing", "control_period"), "time"),
-    ("timing", "plant_step"): (("timing", "plant_step"), "time"),
-    ("path", "kind"): (("path", "kind"), "enum"),
-    ("path", "points"): (("path", "points"), "length"),
-    ("path", "start_time"): (("path", "start_time"), "time"),
-    ("path", "end_time"): (("path", "end_time"), "time"),
-    ("path", "orientation"): (("path", "orientation"), "angle"),
-    ("stroke_step", "joint"): (("stroke_step", "joint"), "joint"),
-    ("stroke_step", "size"): (("stroke_step", "size"), "length"),
-    ("stroke_step", "time"): (("stroke_step", "time"), "time"),
-    ("stroke_step", "pose"): (("stroke_step", "pose"), "angle"),
-    ("environment", "enabled"): (("environment", "enabled"), "bool"),
-    ("environment", "unilateral"): (("environment", "unilateral"), "bool"),
-    ("environment", "offset"): (("environment", "offset"), "length"),
-    ("environment", "stiffness"): (("environment", "stiffness"), "sinusoids:stiffness"),
-    ("environment", "damping"): (("environment", "damping"), "sinusoids:damping"),
-    ("environment", "kind"): (("environment", "kind"), "enum"),
-    ("environment", "ground", "profile"): (("environment", "profile"), "length"),
-    ("environment", "ground", "normal_stiffness"): (
-        ("environment", "normal_stiffness"),
-        "stiffness",
-    ),
-    ("environment", "ground", "normal_damping"): (("environment", "normal_damping"), "damping"),
-    ("environment", "ground", "friction_coefficient"): (
-        ("environment", "friction_coefficient"),
-        "dimensionless",
-    ),
-    ("environment", "ground", "slip_velocity"): (("environment", "slip_velocity"), "velocity"),
-    ("desired_force",): (("force", "desired"), "force"),
-    ("controller", "architecture"): (("controller", "architecture"), "enum"),
-    ("controller", "impedance", "mass"): (("controller", "impedance", "mass"), "mass"),
-    ("controller", "impedance", "damping"): (("controller", "impedance", "damping"), "damping"),
-    ("controller", "impedance", "adaptation_gain"): (
-        ("controller", "impedance", "adaptation_gain"),
-        "dimensionless",
-    ),
-    ("controller", "reference_model", "orientation_kp"): (
-        ("controller", "reference_model", "orientation_kp"),
-        "per_second_squared",
-    ),
-    ("controller", "reference_model", "orientation_kd"): (
-        ("controller", "reference_model", "orientation_kd"),
-        "per_second",
-    ),
-    ("controller", "reference_model", "inertia_estimate_scale"): (
-        ("controller", "reference_model", "inertia_estimate_scale"),
-        "dimensionless",
-    ),
-    ("controller", "servo", "kind"): (("controller", "servo", "kind"), "enum"),
-    ("controller", "servo", "proportional_gain"): (
-        ("controller", "servo", "proportional_gain"),
-        "gain_v_per_m",
-    ),
-    ("controller", "servo", "integral_gain"): (
-        ("controller", "servo", "integral_gain"),
-        "gain_v_per_m_s",
-    ),
-    ("controller", "servo", "feedforward_gain"): (
-        ("controller", "servo", "feedforward_gain"),
-        "time_squared",
-    ),
-    ("controller", "servo", "leak_constant"): (
-        ("controller", "servo", "leak_constant"),
-        "speed_squared",
-    ),
-    ("controller", "contour", "enabled"): (("controller", "contour", "enabled"), "bool"),
-    ("controller", "contour", "weights"): (("controller", "contour", "weights"), "dimensionless"),
-    ("controller", "tde_feedforward", "enabled"): (
-        ("controller", "tde_feedforward", "enabled"),
-        "bool",
-    ),
-    ("controller", "tde_feedforward", "inertia_estimate_scale"): (
-        ("controller", "tde_feedforward", "inertia_estimate_scale"),
-        "dimensionless",
-    ),
-    ("scoring", "tracking"): (("scoring", "tracking"), "time"),
-    ("scoring", "force"): (("scoring", "force"), "time"),
-    ("scoring", "after_motion"): (("scoring", "after_motion"), "time"),
+    tuple(spec.field.split(".")): (tuple(spec.key.split(".")), spec.write_kind)
+    for spec in SCHEMA
+    if spec.field is not None and spec.form != "machine"
 }
 _DELETE = object()
 
@@ -1474,6 +1827,10 @@ def _plain(value: Any) -> Any:
     return value
 
 
+#: The top-level keys with_value may add when the file leaves them out: the optional texts.
+_ADDABLE = {s.key for s in SCHEMA if not s.table and s.optional and s.form == "text"}
+
+
 def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str) -> None:
     """Set ``data[parts]`` in place: a quantity takes the value in its unit; the key must exist."""
     node: Any = data
@@ -1482,7 +1839,7 @@ def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str
         if not isinstance(node, dict):  # parsed TOML: tables are dicts
             raise ScenarioError(f"{where}: {key}: unknown key; {parent} is a value, not a table")
         if part not in node:
-            optional = {"description"} if i == 0 else set()
+            optional = _ADDABLE if i == 0 else set()
             if part in optional and i == len(parts) - 1:
                 node[part] = value
                 return
