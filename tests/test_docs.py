@@ -70,3 +70,18 @@ def test_machine_doc_holds_the_current_field_table():
     assert text[start:end].strip() == module.table().strip(), (
         "rerun scripts/machine_fields.py --write"
     )
+
+
+def test_scenario_doc_holds_the_current_key_table():
+    """docs/parts/scenarios.md: the table of scenario-file keys is scenario.SCHEMA."""
+    spec = importlib.util.spec_from_file_location(
+        "scenario_keys", ROOT / "scripts" / "scenario_keys.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    text = (ROOT / "docs" / "parts" / "scenarios.md").read_text(encoding="utf-8")
+    start = text.index(module.START) + len(module.START)
+    end = text.index(module.END)
+    assert text[start:end].strip() == module.table().strip(), (
+        "rerun scripts/scenario_keys.py --write"
+    )

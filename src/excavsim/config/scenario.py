@@ -19,6 +19,26 @@ ranges and cylinder strokes.
 :meth:`Scenario.replace` (fields of the dataclasses, in SI) both edit the parsed file and read it
 again, so a changed scenario is validated exactly like a file and its ``source`` is the TOML text
 that reproduces it.
+
+The file's keys are declared once, in :data:`SCHEMA` (one :class:`KeySpec` per key: its dotted
+TOML key, the :class:`Scenario` field it fills, its form, unit kind, shape, sign rule, whether it
+is optional and its default, when it is used, and a one-line meaning). Derived from it: the
+allowed keys of every table (``unknown key; allowed: ...``), the reading of every quantity,
+vector and switch (:func:`_get`; ``[timing]`` and ``[controller]`` with its sections are read
+whole by :func:`_read_part`), the field -> TOML table with which :meth:`Scenario.replace` writes
+a change back, :data:`SCORING_WINDOWS`, and the key table of ``docs/parts/scenarios.md``
+(``scripts/scenario_keys.py --write``; ``tests/test_docs.py`` fails when it is stale). Written by
+hand in the readers: the cross-field rules (the timing multiple, the path's and the step's times
+against the run, the reach of the task, the stroke step's pose and target, the ground profile's
+order, which environment keys go with which ``kind``, the scoring windows' defaults and order),
+the forms read by hand (points, sinusoids, the machine and its overrides, ``name`` and
+``description``), and the special cases of the writer (free space, a stroke step's ``[path]``).
+
+Adding a controller setting is one dataclass field (e.g. ``ServoSpec.deadband``) and one
+:data:`SCHEMA` row (``_q("controller.servo.deadband", "controller.servo.deadband", "voltage",
+NON_NEGATIVE, "the valve deadband")``, placed where it is read), plus its use in the controller
+and the key in the scenario files; the reader, ``replace``/``with_value``, the messages and the
+documented table follow (rerun ``scripts/scenario_keys.py --write``).
 """
 
 from __future__ import annotations
