@@ -533,3 +533,14 @@ def test_replace_checks_the_ground(data):
     with pytest.raises(ScenarioError) as info:
         s.replace(environment__kind=ContactKind.SPRING_DAMPER)
     assert "EnvironmentSpec.ground: only used with kind fixed-ground" in str(info.value)
+
+
+def test_a_fixed_ground_run_records_the_surface_below_the_tip():
+    import excavsim
+
+    scenario = excavsim.load_scenario("fixed-ground-levelling")
+    scenario = scenario.with_value("path.end_time", 1.0).with_value("timing.duration", 1.0)
+    result = excavsim.simulate(scenario)
+    ground = scenario.contact()
+    np.testing.assert_array_equal(result["env_x"], result["tip_x"])
+    np.testing.assert_allclose(result["env_y"], ground.height(result["tip_x"]), rtol=0, atol=0)

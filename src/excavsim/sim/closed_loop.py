@@ -19,6 +19,7 @@ import numpy as np
 from excavsim.control import cascade, impedance, servo, tde
 from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
 from excavsim.model import dynamics, kinematics, linkage, plant
+from excavsim.model.environment import FixedGround
 from excavsim.sim.open_loop import substeps
 from excavsim.sim.result import Result
 
@@ -172,6 +173,10 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
         signals[f"desired_force_{axis}"] = np.full(ticks, setup.params.desired_force[i])
         units[f"ref_{axis}"] = units[f"env_{axis}"] = "m"
         units[f"desired_force_{axis}"] = "N"
+    ground = setup.params.contact
+    if isinstance(ground, FixedGround):  # the surface below the tip, not the reference's X_e
+        signals["env_x"] = signals["tip_x"].copy()
+        signals["env_y"] = np.asarray(ground.height(signals["tip_x"]), dtype=float)
     if setup.params.cartesian:
         path = setup.scenario.path_object()
         assert path is not None  # a Cartesian task has a path
