@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -57,31 +59,19 @@ def test_the_scoring_example_of_the_scenario_doc_reads():
     assert scoring == Windows(tracking=(1.5, 8.0), force=(3.0, 7.0), after_motion=(8.5, 10.0))
 
 
-def test_machine_doc_holds_the_current_field_table():
-    """docs/parts/machine_linkage.md: the table of Machine fields and file keys is machine.FIELDS."""
-    spec = importlib.util.spec_from_file_location(
-        "machine_fields", ROOT / "scripts" / "machine_fields.py"
-    )
+@pytest.mark.parametrize(
+    ("script", "doc"),
+    [
+        ("machine_fields", "parts/machine_linkage.md"),  # machine.FIELDS: fields and file keys
+        ("scenario_keys", "parts/scenarios.md"),  # scenario.SCHEMA: the scenario file's keys
+    ],
+)
+def test_doc_holds_the_current_generated_table(script, doc):
+    """A table the docs show is exactly what its script generates from the code's one table."""
+    spec = importlib.util.spec_from_file_location(script, ROOT / "scripts" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    text = (ROOT / "docs" / "parts" / "machine_linkage.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
     start = text.index(module.START) + len(module.START)
     end = text.index(module.END)
-    assert text[start:end].strip() == module.table().strip(), (
-        "rerun scripts/machine_fields.py --write"
-    )
-
-
-def test_scenario_doc_holds_the_current_key_table():
-    """docs/parts/scenarios.md: the table of scenario-file keys is scenario.SCHEMA."""
-    spec = importlib.util.spec_from_file_location(
-        "scenario_keys", ROOT / "scripts" / "scenario_keys.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    text = (ROOT / "docs" / "parts" / "scenarios.md").read_text(encoding="utf-8")
-    start = text.index(module.START) + len(module.START)
-    end = text.index(module.END)
-    assert text[start:end].strip() == module.table().strip(), (
-        "rerun scripts/scenario_keys.py --write"
-    )
+    assert text[start:end].strip() == module.table().strip(), f"rerun scripts/{script}.py --write"
