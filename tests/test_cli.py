@@ -199,8 +199,8 @@ def test_a_run_that_stops_exits_1_and_marks_its_files(capsys, tmp_path, monkeypa
 
     real = excavsim.sim.simulate.simulate
 
-    def stopping(scenario, backend=None, controller=None):
-        r = real(scenario, backend=backend, controller=controller)
+    def stopping(scenario, backend=None, controller=None, contact=None):
+        r = real(scenario, backend=backend, controller=controller, contact=contact)
         keep = r.t < 1.0
         return dataclasses.replace(
             r,
@@ -323,3 +323,46 @@ def test_run_with_a_bad_controller_exits_2_with_one_line_and_no_files(
     assert code == cli.EXIT_BAD_INPUT
     assert words in one_error_line(err)
     assert not out_dir.exists() or not any(out_dir.iterdir())
+
+
+_SOIL = """
+import numpy as np
+
+class Soil:
+    def force(self, t, x, xdot, x_env, xdot_env):
+        return 1000.0 * (np.asarray(x) - x_env) + 100.0 * (np.asarray(xdot) - xdot_env)
+
+class Broken:
+    def force(self, t, x, xdot, x_env, xdot_env):
+        return [0.0]
+"""
+
+
+def test_run_with_your_own_contact_model(capsys, tmp_path):
+    soil = tmp_path / "soil.py"
+    soil.write_text(_SOIL)
+    scenario = tmp_path / "short.toml"
+    text = builtin_source("hydraulic-levelling")
+    data = tomllib.loads(text)
+    assert data["timing"]["duration"]["value"] == 10
+    scenario.write_text(
+        text.replace("end_time = { value = 8.5", "end_time = { value = 0.6").replace(
+            "duration = { value = 10", "duration = { value = 0.6"
+        )
+    )
+    code, _, err = invoke(
+        capsys, "run", str(scenario), "--out", str(tmp_path / "ok"), "--no-figure",
+        "--contact", f"{soil}:Soil",
+    )  # fmt: skip
+    assert code == 0, err
+    code, _, err = invoke(
+        capsys, "run", str(scenario), "--out", str(tmp_path / "bad"), "--contact", f"{soil}:Broken"
+    )
+    assert code == cli.EXIT_BAD_INPUT
+    assert (
+        "contact model Broken: at t = 0.0000 s: force must be 2 finite numbers"
+        in one_error_line(err)
+    )
+    assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
+    code, _, err = invoke(capsys, "run", str(scenario), "--contact", f"{soil}:Nothing")
+    assert code == cli.EXIT_BAD_INPUT and "has no 'Nothing'" in one_error_line(err)

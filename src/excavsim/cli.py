@@ -93,12 +93,13 @@ def _bad_input():
     """Turn the library's input errors into :class:`BadInput` (one line, exit 2)."""
     from excavsim.config.scenario import ScenarioError
     from excavsim.control.protocol import ControllerError
+    from excavsim.model.environment import ContactModelError
     from excavsim.model.machine import MachineError
     from excavsim.study.variation import SweepError
 
     try:
         yield
-    except (ScenarioError, MachineError, SweepError, ControllerError) as exc:
+    except (ScenarioError, MachineError, SweepError, ControllerError, ContactModelError) as exc:
         raise BadInput(str(exc)) from None
 
 
@@ -252,13 +253,23 @@ def run(
             "step(state, observation) (docs/architecture.md).",
         ),
     ] = None,
+    contact: Annotated[
+        str | None,
+        typer.Option(
+            "--contact",
+            help="Your own contact model instead of the scenario's: FILE.py:NAME or "
+            "module:NAME, a class (made without arguments) or an object with "
+            "force(t, x, xdot, x_env, xdot_env); it runs in Python, with the plant in numpy "
+            "(about 100x slower).",
+        ),
+    ] = None,
 ) -> None:
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
     from dataclasses import asdict
 
     from excavsim.analysis.scoring import run_metrics, windows_for
     from excavsim.config.scenario import load_scenario
-    from excavsim.config.user_code import load_controller
+    from excavsim.config.user_code import load_contact, load_controller
     from excavsim.files.jsonable import jsonable
     from excavsim.sim.backend import default_backend
     from excavsim.sim.simulate import simulate
@@ -269,13 +280,14 @@ def run(
         with _bad_input():
             sc = with_settings(load_scenario(scenario), settings or [])
             user = None if controller is None else load_controller(controller)
+            soil = None if contact is None else load_contact(contact)
         out_dir = out if out is not None else Path("out") / sc.name
         _check_out_dir(out_dir)
         backend = default_backend()
         with _bad_input(), _progress() as bar, warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             bar.add_task(f"simulating {sc.name} ({sc.timing.duration:g} s)", total=None)
-            result = simulate(sc, backend=backend, controller=user)
+            result = simulate(sc, backend=backend, controller=user, contact=soil)
     except BadInput as exc:
         raise _fail(exc) from None
     warned = warning_text(caught)
