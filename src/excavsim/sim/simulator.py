@@ -219,7 +219,7 @@ class Simulator:
                 self._direction[k], self._stroke_ref[k], row,
             )  # fmt: skip
         elif self.commands is CommandKind.VALVE:
-            if self._trusted and _finite_or_nan_vector(command):
+            if self._trusted and _is_command_array(command):
                 u = np.asarray(command, dtype=float)  # NaN reaches the plant, which stops there
             else:
                 u = _vector(command, 3, "valve command [V]")
@@ -443,7 +443,7 @@ def _shown(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _finite_or_nan_vector(value) -> bool:
+def _is_command_array(value) -> bool:
     return isinstance(value, np.ndarray) and value.shape == (3,) and value.dtype == np.float64
 
 
