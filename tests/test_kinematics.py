@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from excavsim.model import kinematics as km
 from excavsim.model.kinematics import (
     UnreachableError,
     forward,
@@ -223,3 +224,35 @@ def test_vectorised_inverse_equals_the_scalar_one():
         reached += 1
         assert np.allclose(q, expected, rtol=0, atol=1e-12)
     assert 50 < reached < 400
+
+
+# --- the compiled kernels and the numpy vector forms: the two forms that remain -------------------
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
+    st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3),
+)
+@settings(max_examples=200, deadline=None)
+def test_kernels_equal_the_vector_forms(q, qd):
+    """forward/jacobian/jacobian_dot (numpy) against the kernels the compiled code runs, and the
+    tip state's velocity against J qd (docs/architecture.md, "What is still written twice")."""
+    m = Machine.load("paper")
+    lengths = np.ascontiguousarray(m.link_length)
+    q, qd = np.array(q), np.array(qd)
+    pose = np.empty(3)
+    km.forward_into(lengths, q, pose)
+    np.testing.assert_allclose(pose, km.forward(m, q), rtol=0, atol=1e-12)
+    J = np.empty((3, 3))
+    km.jacobian_into(lengths, q, J)
+    np.testing.assert_allclose(J, km.jacobian(m, q), rtol=0, atol=1e-12)
+    Jd = np.empty((3, 3))
+    km.jacobian_dot_into(lengths, q, qd, Jd)
+    np.testing.assert_allclose(Jd, km.jacobian_dot(m, q, qd), rtol=0, atol=1e-12)
+    x = np.concatenate([q, qd, np.zeros(12)])
+    tx, ty, gamma, vx, vy = km.tip_state(lengths, x)
+    np.testing.assert_allclose([tx, ty, gamma], pose, rtol=0, atol=1e-12)
+    np.testing.assert_allclose([vx, vy], (km.jacobian(m, q) @ qd)[:2], rtol=0, atol=1e-11)
+    if np.linalg.cond(J) < 1e6:  # Cramer's rule where J is not near its stretched-arm singularity
+        b = np.array([0.3, -0.2, 0.1])
+        solved = np.empty(3)
+        km.solve3(J, b, solved)
+        np.testing.assert_allclose(J @ solved, b, rtol=0, atol=1e-9)
