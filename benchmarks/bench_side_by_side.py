@@ -11,7 +11,9 @@ fresh processes, so that both see the same machine load:
   ``paper-levelling`` (+-20 % boom mass and bulk modulus) on every core, the table in memory.
 
 Prints and writes (``benchmarks/results/bench_side_by_side.json``) the medians of ``--rounds``
-rounds and the ratios new / old (a time ratio below 1 is faster, a rate ratio above 1 is).
+rounds, their ratios new / old, and the median of each round's own ratio (old and new ran back to
+back in it, so a drift of the shared machine's speed cancels); a time ratio below 1 is faster, a
+rate ratio above 1 is.
 
     .venv/bin/python benchmarks/bench_side_by_side.py [--against COMMIT] [--rounds 5]
 """
@@ -111,6 +113,13 @@ def main() -> None:
         for label, runs in rounds.items()
     }
     ratios = {key: medians["new"][key] / medians["old"][key] for key in medians["new"]}
+    # each round's new / old, old and new run back to back: slow drifts of the machine cancel
+    paired = {
+        key: statistics.median(
+            n[key] / o[key] for o, n in zip(rounds["old"], rounds["new"], strict=True)
+        )
+        for key in medians["new"]
+    }
     report = {
         "against": args.against,
         "rounds": args.rounds,
@@ -118,6 +127,7 @@ def main() -> None:
         "load_average": os.getloadavg(),
         "median": medians,
         "ratio_new_over_old": ratios,
+        "ratio_new_over_old_median_of_rounds": paired,
     }
     RESULTS.parent.mkdir(exist_ok=True)
     RESULTS.write_text(json.dumps(report, indent=2) + "\n")
