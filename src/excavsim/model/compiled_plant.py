@@ -33,6 +33,13 @@ from excavsim.model.environment import (
     contact_law,
     spring_damper_block,
 )
+from excavsim.model.hydraulic_laws import (
+    chamber_volume_law,
+    cylinder_force_law,
+    pressure_rate_law,
+    spool_acceleration_law,
+    valve_flow_law,
+)
 from excavsim.model.plant_params import PLANT_PARAMS
 from excavsim.model.plant_state import PLANT_STATE
 
@@ -138,22 +145,6 @@ _jit_inline = nb.njit(  # type: ignore[call-overload]
 # the inner-loop kernels: no allocation, so no reference-counting runtime (see the module docstring;
 # a kernel that tried to allocate would fail to compile with "NRT required but not enabled")
 _jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
-
-
-@_jit_kernel
-def _tanh(z):
-    # tanh through one exp (about twice as fast as libm's tanh here; equal to ~1e-16 absolute)
-    if z > 20.0:
-        return 1.0
-    if z < -20.0:
-        return -1.0
-    return 1.0 - 2.0 / (math.exp(2.0 * z) + 1.0)
-
-
-@_jit_kernel
-def _orifice(dp, p_lin):
-    # Smooth signed square root f(dp) = dp / sqrt(|dp| + p_lin) (docs/basis.md §1.3).
-    return dp / math.sqrt(abs(dp) + p_lin)
 
 
 @_jit_kernel
@@ -293,46 +284,25 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     p1 = x[X_P_HEAD + i]
     p2 = x[X_P_ROD + i]
     xv = x[X_SPOOL + i]
-    p_s = P[P_SUPPLY]
-    p_t = P[P_TANK]
-    p_lin = P[P_LIN]
-    # critical-centre four-way valve, spool saturated at +-1 (docs/basis.md §1.3)
-    xs = min(max(xv, -1.0), 1.0)
-    kv = P[VALVE_COEFF + i]
-    ro = P[METER_OUT_RATIO + i]  # the edge to tank meters out
-    if xs >= 0.0:
-        q1 = kv * xs * _orifice(p_s - p1, p_lin)
-        q2 = ro * kv * xs * _orifice(p2 - p_t, p_lin)
-    else:
-        q1 = ro * kv * xs * _orifice(p1 - p_t, p_lin)
-        q2 = kv * xs * _orifice(p_s - p2, p_lin)
     a1 = P[AREA_HEAD + i]
     a2 = P[AREA_ROD + i]
-    v1 = P[V01 + i] + a1 * xp
-    v2 = P[V02 + i] + a2 * (P[STROKE_MAX + i] - xp)
-    leak = P[LEAKAGE + i] * (p1 - p2)
-    beta = P[BETA]
-    dp1 = beta / v1 * (q1 - a1 * xpd - leak)  # Eq. (7), head chamber
-    dp2 = beta / v2 * (-q2 + a2 * xpd + leak)  # Eq. (7), rod chamber
-    p_min = P[P_MIN]
-    if p1 <= p_min and dp1 < 0.0:
-        dp1 = 0.0
-    if p2 <= p_min and dp2 < 0.0:
-        dp2 = 0.0
-    dx[X_P_HEAD + i] = dp1
-    dx[X_P_ROD + i] = dp2
+    # critical-centre four-way valve, spool saturated at +-1 (docs/basis.md §1.3)
+    q1, q2 = valve_flow_law(
+        min(max(xv, -1.0), 1.0), P[VALVE_COEFF + i], P[METER_OUT_RATIO + i], P[P_SUPPLY],
+        P[P_TANK], p1, p2, P[P_LIN],
+    )  # fmt: skip
+    v1, v2 = chamber_volume_law(P[V01 + i], P[V02 + i], a1, a2, P[STROKE_MAX + i], xp)
+    dx[X_P_HEAD + i], dx[X_P_ROD + i] = pressure_rate_law(
+        P[BETA], v1, v2, a1, a2, P[LEAKAGE + i], P[P_MIN], xpd, p1, p2, q1, q2
+    )  # Eq. (7)
     # spool, Eq. (10) with K_u = K_a K_v (Eq. 5)
-    om = P[OMEGA_V + i]
     dx[X_SPOOL + i] = x[X_SPOOL_RATE + i]
-    dx[X_SPOOL_RATE + i] = (
-        om * om * (P[VALVE_GAIN + i] * u[i] - xv) - 2.0 * P[ZETA_V + i] * om * x[X_SPOOL_RATE + i]
+    dx[X_SPOOL_RATE + i] = spool_acceleration_law(
+        P[OMEGA_V + i], P[ZETA_V + i], P[VALVE_GAIN + i], u[i], xv, x[X_SPOOL_RATE + i]
     )
     # cylinder force (Eq. 9, K_s = 0); the joint torque is r F (virtual work)
-    return (
-        p1 * a1
-        - p2 * a2
-        - P[VISCOUS + i] * xpd
-        - P[COULOMB + i] * _tanh(xpd * P[INV_FRICTION_VELOCITY + i])
+    return cylinder_force_law(
+        p1, p2, a1, a2, P[VISCOUS + i], P[COULOMB + i], P[INV_FRICTION_VELOCITY + i], xpd
     )
 
 

@@ -36,6 +36,14 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from excavsim.model import dynamics, linkage
+from excavsim.model.hydraulic_laws import (
+    chamber_volume_law,
+    cylinder_force_law,
+    orifice_law,
+    pressure_rate_law,
+    spool_acceleration_law,
+    valve_flow_law,
+)
 from excavsim.model.joints import JOINTS
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
@@ -69,8 +77,7 @@ def orifice(dp, p_lin):
         f(dp) [sqrt(Pa)]: odd, strictly increasing, ``sqrt(dp)`` within a relative
         ``p_lin / (2 dp)`` for ``dp >> p_lin``.
     """
-    dp = np.asarray(dp, dtype=float)
-    return dp / np.sqrt(np.abs(dp) + p_lin)
+    return orifice_law.py_func(np.asarray(dp, dtype=float), p_lin)
 
 
 def valve_flows(machine: Machine, spool, p1, p2):
@@ -104,19 +111,23 @@ def valve_flows(machine: Machine, spool, p1, p2):
     no valve leakage: the valve's null flow-pressure gain is lumped into the cylinder's C_tp). A
     chamber above supply (or below tank) drives flow backwards through its edge; f keeps the sign.
     """
-    x = np.clip(np.asarray(spool, dtype=float), -1.0, 1.0)
-    p1 = np.asarray(p1, dtype=float)
-    p2 = np.asarray(p2, dtype=float)
-    ps, pt, p_lin = (
-        machine.supply_pressure,
-        machine.tank_pressure,
-        machine.orifice_smoothing_pressure,
+    x, p1, p2, kv, r = np.broadcast_arrays(
+        np.clip(np.asarray(spool, dtype=float), -1.0, 1.0),
+        np.asarray(p1, dtype=float),
+        np.asarray(p2, dtype=float),
+        machine.valve_coefficient,
+        machine.meter_out_ratio,  # the edge to tank is the meter-out edge
     )
-    kv = machine.valve_coefficient
-    r = machine.meter_out_ratio  # the edge to tank is the meter-out edge
-    extend = x >= 0.0
-    q1 = kv * x * np.where(extend, orifice(ps - p1, p_lin), r * orifice(p1 - pt, p_lin))
-    q2 = kv * x * np.where(extend, r * orifice(p2 - pt, p_lin), orifice(ps - p2, p_lin))
+    q1, q2 = np.empty(x.shape), np.empty(x.shape)
+    ps, pt, p_lin = (
+        float(machine.supply_pressure),
+        float(machine.tank_pressure),
+        float(machine.orifice_smoothing_pressure),
+    )
+    for k in np.ndindex(x.shape):  # the compiled core's law, per cylinder
+        q1[k], q2[k] = valve_flow_law(
+            float(x[k]), float(kv[k]), float(r[k]), ps, pt, float(p1[k]), float(p2[k]), p_lin
+        )
     return q1, q2
 
 
@@ -141,12 +152,15 @@ def spool_acceleration(machine: Machine, spool, spool_rate, u):
     numpy.ndarray, shape (3,)
         xdd_v [1/s^2].
     """
-    w = machine.spool_natural_frequency
-    z = machine.spool_damping
     # Eq. (10), Eq. (5) folded into K_u
-    return w * w * (
-        machine.valve_gain * np.asarray(u, dtype=float) - np.asarray(spool, dtype=float)
-    ) - (2.0 * z * w * np.asarray(spool_rate, dtype=float))
+    return spool_acceleration_law.py_func(
+        machine.spool_natural_frequency,
+        machine.spool_damping,
+        machine.valve_gain,
+        np.asarray(u, dtype=float),
+        np.asarray(spool, dtype=float),
+        np.asarray(spool_rate, dtype=float),
+    )
 
 
 # ------------------------------------------------------------------------------------- cylinder
@@ -166,10 +180,14 @@ def chamber_volumes(machine: Machine, x_p):
     v1, v2 : numpy.ndarray, shape (3,)
         ``V1 = V01 + A1 x_p`` and ``V2 = V02 + A2 (S - x_p)`` [m^3].
     """
-    x_p = np.asarray(x_p, dtype=float)
-    v1 = machine.dead_volume_head + machine.area_head * x_p
-    v2 = machine.dead_volume_rod + machine.area_rod * (machine.stroke_max - x_p)
-    return v1, v2
+    return chamber_volume_law.py_func(
+        machine.dead_volume_head,
+        machine.dead_volume_rod,
+        machine.area_head,
+        machine.area_rod,
+        machine.stroke_max,
+        np.asarray(x_p, dtype=float),
+    )
 
 
 def pressure_rates(machine: Machine, x_p, xp_dot, p1, p2, q1, q2):
@@ -203,17 +221,19 @@ def pressure_rates(machine: Machine, x_p, xp_dot, p1, p2, q1, q2):
     ``rho ∝ exp(p / beta)`` it is exactly ``d(rho V)/dt = rho Q_net``. The leakage C_tp crosses
     the piston from head to rod (C_tp = C_ip + C_ep / 2 lumps the external part, [C] Eq. 8).
     """
-    xp_dot = np.asarray(xp_dot, dtype=float)
-    p1 = np.asarray(p1, dtype=float)
-    p2 = np.asarray(p2, dtype=float)
     v1, v2 = chamber_volumes(machine, x_p)
-    beta = machine.bulk_modulus
-    leak = machine.leakage * (p1 - p2)  # Eq. (7), C_tp P_L
-    dp1 = beta / v1 * (np.asarray(q1, dtype=float) - machine.area_head * xp_dot - leak)
-    dp2 = beta / v2 * (-np.asarray(q2, dtype=float) + machine.area_rod * xp_dot + leak)
-    p_min = machine.minimum_pressure
-    dp1 = np.where((p1 <= p_min) & (dp1 < 0.0), 0.0, dp1)
-    dp2 = np.where((p2 <= p_min) & (dp2 < 0.0), 0.0, dp2)
+    args = np.broadcast_arrays(
+        v1, v2, machine.area_head, machine.area_rod, machine.leakage,
+        np.asarray(xp_dot, dtype=float), np.asarray(p1, dtype=float),
+        np.asarray(p2, dtype=float), np.asarray(q1, dtype=float), np.asarray(q2, dtype=float),
+    )  # fmt: skip
+    dp1, dp2 = np.empty(args[0].shape), np.empty(args[0].shape)
+    beta, p_min = float(machine.bulk_modulus), float(machine.minimum_pressure)
+    for k in np.ndindex(dp1.shape):  # the compiled core's law (Eq. 7), per cylinder
+        v1k, v2k, a1, a2, ctp, xpd, p1k, p2k, q1k, q2k = (float(a[k]) for a in args)
+        dp1[k], dp2[k] = pressure_rate_law(
+            beta, v1k, v2k, a1, a2, ctp, p_min, xpd, p1k, p2k, q1k, q2k
+        )
     return dp1, dp2
 
 
@@ -237,13 +257,15 @@ def cylinder_force(machine: Machine, p1, p2, xp_dot):
     numpy.ndarray, shape (3,)
         F [N], positive pushing the rod out; the joint torque is ``r * F``.
     """
-    xp_dot = np.asarray(xp_dot, dtype=float)
-    return (
-        np.asarray(p1, dtype=float) * machine.area_head
-        - np.asarray(p2, dtype=float) * machine.area_rod
-        - machine.viscous_friction * xp_dot
-        - machine.coulomb_friction * np.tanh(xp_dot / machine.friction_velocity)
-    )
+    args = np.broadcast_arrays(
+        np.asarray(p1, dtype=float), np.asarray(p2, dtype=float), machine.area_head,
+        machine.area_rod, machine.viscous_friction, machine.coulomb_friction,
+        1.0 / machine.friction_velocity, np.asarray(xp_dot, dtype=float),
+    )  # fmt: skip
+    force = np.empty(args[0].shape)
+    for k in np.ndindex(force.shape):  # the compiled core's law (Eq. 9), per cylinder
+        force[k] = cylinder_force_law(*(float(a[k]) for a in args))
+    return force
 
 
 # --------------------------------------------------------------------------------- static hold
