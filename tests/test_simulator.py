@@ -315,3 +315,45 @@ def test_a_bad_contact_model_gets_one_line_naming_it_and_the_time():
         excavsim.simulate(_short("paper-levelling", 0.6), contact=_BadContact())
     with pytest.raises(ValueError, match="runs with valve commands"):
         Simulator(_short("paper-levelling", 0.6), contact=_BadContact())
+
+
+class _Signals:
+    def __init__(self, signals):
+        self.signals = signals
+
+    def init(self, setup):
+        return np.asarray(setup.u0, dtype=float)
+
+    def step(self, state, obs):
+        return state, state, self.signals
+
+
+@pytest.mark.parametrize(
+    ("signals", "words"),
+    [
+        ("not a mapping", "signals: a mapping of names to numbers expected"),
+        ({"tip_x": 1.0}, "'tip_x' is a signal excavsim records itself"),
+        ({"": 1.0}, "a name like 'effort'"),
+        ({"gain": "high"}, "signal 'gain': numbers expected"),
+        ({"stroke_ref": [1.0]}, "signal 'stroke_ref': 3 values expected, got 1"),
+    ],
+)
+def test_bad_recorded_signals_get_one_line(signals, words):
+    with pytest.raises(
+        ControllerError, match=r"controller _Signals: tick 0 \(t = 0\.0000 s\): "
+    ) as info:
+        excavsim.simulate(_short("step-arm", 0.1), controller=_Signals(signals))
+    assert words in str(info.value)
+
+
+def test_a_recorded_output_column_fills_that_signal():
+    result = excavsim.simulate(
+        _short("step-arm", 0.1), controller=_Signals({"joint_ref_arm": 0.25, "effort": [1.0, 2.0]})
+    )
+    assert np.all(result["joint_ref_arm"] == 0.25)
+    assert np.all(result["effort_0"] == 1.0) and np.all(result["effort_1"] == 2.0)
+
+
+def test_an_unknown_command_kind_for_the_simulator_names_the_choices():
+    with pytest.raises(ValueError, match="commands: 'torque'; allowed: None"):
+        Simulator(_short("step-arm", 0.1), commands="torque")

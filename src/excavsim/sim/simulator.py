@@ -48,6 +48,8 @@ from excavsim.model.environment import (
     FreeSpace,
     SpringDamper,
 )
+from excavsim.model.joints import JOINTS
+from excavsim.model.plant_state import STATE_COLUMNS
 from excavsim.sim import closed_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
@@ -98,7 +100,7 @@ class Simulator:
         setup: closed_loop.Setup | None = None,
     ):
         setup = setup if setup is not None else closed_loop.build(scenario)
-        self.commands = None if commands is None else CommandKind(_kind_value(commands))
+        self.commands = None if commands is None else _command_kind(commands)
         self.contact = contact
         self._python_contact = None
         if contact is not None:
@@ -268,9 +270,25 @@ class Simulator:
         """
         if self._k >= self._n:
             raise RuntimeError("the run is over: nothing to record at this tick")
+        if not isinstance(signals, Mapping):
+            raise ValueError(
+                f"signals: a mapping of names to numbers expected, got {_shown(signals)}"
+            )
         row = self._outputs[self._k]
         for name, value in signals.items():
-            v = np.ravel(np.asarray(value, dtype=float))
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise ValueError(f"signal name {name!r}: a name like 'effort' or 'gain_1' expected")
+            try:
+                v = np.ravel(np.asarray(value, dtype=float))
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"signal {name!r}: numbers expected, got {_shown(value)}"
+                ) from None
+            if name in _OUTPUT_COLUMN_INDEX:  # one column of the built-in outputs, e.g. u_boom
+                if v.size != 1:
+                    raise ValueError(f"signal {name!r}: 1 value expected, got {v.size}")
+                row[_OUTPUT_COLUMN_INDEX[name]] = v[0]
+                continue
             if name in _OUTPUT_FIELDS:
                 size = _OUTPUT_FIELDS[name]
                 if v.size != size:
@@ -279,6 +297,12 @@ class Simulator:
                 row[start : start + size] = v
                 continue
             names = [name] if v.size == 1 else [f"{name}_{i}" for i in range(v.size)]
+            taken = [c for c in names if c in _RECORDED_SIGNALS]
+            if taken:
+                raise ValueError(
+                    f"signal {name!r}: {taken[0]!r} is a signal excavsim records itself; "
+                    "choose another name"
+                )
             for column, value_i in zip(names, v, strict=True):
                 if column not in self._extra:
                     self._extra[column] = np.full(self._n, np.nan)
@@ -396,6 +420,15 @@ class Simulator:
 
 
 _OUTPUT_FIELDS = {f.name: f.size for f in TICK_OUTPUTS.fields}
+_OUTPUT_COLUMN_INDEX = {c: i for i, c in enumerate(TICK_OUTPUTS.columns())}
+# every signal a closed-loop Result has besides a controller's own (closed_loop.assemble)
+_RECORDED_SIGNALS = (
+    set(STATE_COLUMNS)
+    | set(TICK_OUTPUTS.columns())
+    | {f"{s}_{j}" for s in ("stroke", "stroke_rate") for j in JOINTS}
+    | {"tip_x", "tip_y", "tip_gamma", "contour_error"}
+    | {f"{s}_{a}" for s in ("ref", "env", "desired_force") for a in "xy"}
+)
 
 
 class CheckedContact:
@@ -434,8 +467,14 @@ def with_contact(setup: closed_loop.Setup, contact) -> closed_loop.Setup:
     return dataclasses.replace(setup, params=params, contact_params=block)
 
 
-def _kind_value(kind) -> str:
-    return kind.value if isinstance(kind, CommandKind) else str(kind)
+def _command_kind(kind) -> CommandKind:
+    try:
+        return CommandKind(kind.value if isinstance(kind, CommandKind) else kind)
+    except ValueError:
+        allowed = ", ".join(repr(k.value) for k in CommandKind)
+        raise ValueError(
+            f"commands: {_shown(kind)}; allowed: None (the scenario's own controller), {allowed}"
+        ) from None
 
 
 def _shown(value) -> str:
@@ -500,7 +539,7 @@ def run_controller(
             )
         command, state = returned[0], returned[1]
         try:
-            if len(returned) == 3 and returned[2]:
+            if len(returned) == 3 and returned[2] is not None:
                 sim.record(returned[2], units)
             obs = sim.step(command)
         except ContactModelError:
