@@ -366,3 +366,11 @@ def test_run_with_your_own_contact_model(capsys, tmp_path):
     assert not (tmp_path / "bad").exists() or not any((tmp_path / "bad").iterdir())
     code, _, err = invoke(capsys, "run", str(scenario), "--contact", f"{soil}:Nothing")
     assert code == cli.EXIT_BAD_INPUT and "has no 'Nothing'" in one_error_line(err)
+
+
+def test_a_controller_file_that_exits_is_an_input_error(capsys, tmp_path):
+    file = tmp_path / "exits.py"
+    file.write_text("import sys\nsys.exit(3)\n")
+    code, _, err = invoke(capsys, "run", "step-arm", "--controller", f"{file}:X")
+    assert code == cli.EXIT_BAD_INPUT
+    assert "raised SystemExit: 3" in one_error_line(err)

@@ -57,7 +57,7 @@ def _load(spec: str, option: str, methods, what: str, error: type[Exception]) ->
     if isinstance(obj, type):
         try:
             obj = obj()
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a user file may call sys.exit()
             raise error(f"{option} {spec!r}: {name}() raised {type(exc).__name__}: {exc}") from exc
     missing = [m for m in methods if not callable(getattr(obj, m, None))]
     if missing:
@@ -81,7 +81,7 @@ def _module(spec: str, option: str, where: str, error: type[Exception]):
         sys.modules[module_name] = module
         try:
             loader.loader.exec_module(module)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # a user file may call sys.exit()
             sys.modules.pop(module_name, None)
             raise error(
                 f"{option} {spec!r}: loading {where} raised {type(exc).__name__}: {exc}"
@@ -89,7 +89,7 @@ def _module(spec: str, option: str, where: str, error: type[Exception]):
         return module
     try:
         return importlib.import_module(where)
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # a user file may call sys.exit()
         raise error(
             f"{option} {spec!r}: importing {where} raised {type(exc).__name__}: {exc}; {_FORM}"
         ) from exc

@@ -442,7 +442,7 @@ class CheckedContact:
     def force(self, t, x, xdot, x_env, xdot_env) -> np.ndarray:
         try:
             f = np.asarray(self.model.force(t, x, xdot, x_env, xdot_env), dtype=float)
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # the user code's fault, not a stop of excavsim
             raise ContactModelError(
                 f"contact model {self.name}: at t = {t:.4f} s: force raised {_error_text(exc)}"
             ) from exc
@@ -518,7 +518,7 @@ def run_controller(
     units = getattr(controller, "signal_units", None)
     try:
         state = controller.init(setup)
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # the user code's fault, not a stop of excavsim
         raise ControllerError(f"controller {name}: init raised {_error_text(exc)}") from exc
     obs = sim.observation
     while not sim.done:
@@ -530,7 +530,7 @@ def run_controller(
             break
         except ContactModelError:
             raise  # the contact model's fault, named by it
-        except Exception as exc:
+        except (Exception, SystemExit) as exc:  # the user code's fault, not a stop of excavsim
             raise ControllerError(f"{where}: step raised {_error_text(exc)}") from exc
         if not isinstance(returned, tuple) or len(returned) not in (2, 3):
             raise ControllerError(
