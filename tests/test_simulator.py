@@ -313,7 +313,7 @@ def test_a_bad_contact_model_gets_one_line_naming_it_and_the_time():
         match=r"contact model _BadContact: at t = 0\.01\d+ s: force must be 2 finite",
     ):
         excavsim.simulate(_short("paper-levelling", 0.6), contact=_BadContact())
-    with pytest.raises(ValueError, match="runs with valve commands"):
+    with pytest.raises(ContactModelError, match="runs with valve commands"):
         Simulator(_short("paper-levelling", 0.6), contact=_BadContact())
 
 

@@ -109,11 +109,12 @@ class Simulator:
             setup = with_contact(setup, contact)
             if self._python_contact is not None:
                 if self.commands is not CommandKind.VALVE:
-                    raise ValueError(
+                    raise ContactModelError(
                         f"contact model {self._python_contact.name}: a contact model in Python runs "
-                        "with valve commands (commands='valve') or through "
-                        "excavsim.simulate(scenario, contact=...), whose built-in controller then "
-                        "runs in Python too"
+                        "with valve commands (a controller with commands = 'valve', the built-in "
+                        "one of excavsim.simulate(scenario, contact=...), or "
+                        "Simulator(..., commands='valve')), not with "
+                        f"{'the compiled controller' if self.commands is None else repr(self.commands.value) + ' commands'}"
                     )
         self.setup = setup
         self._trusted = False  # set for the built-in cascade: its NaN stops the run, as compiled
