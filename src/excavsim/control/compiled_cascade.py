@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from excavsim.control.contour import compensation_law, contour_error_law
@@ -48,6 +47,7 @@ from excavsim.model.compiled_plant import (
     X_P_ROD,
     X_THETA,
 )
+from excavsim.model.kernel import kernel
 
 # Controller parameter offsets (C = CONTROLLER_PARAMS)
 ARCH = CONTROLLER_PARAMS.offset("architecture")  # 1.0 paper (Mode B), 0.0 hydraulic (Mode A)
@@ -106,12 +106,8 @@ O_FORCE = TICK_OUTPUTS.offset("force")  # 2
 N_OUT = TICK_OUTPUTS.size
 
 
-# no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model.compiled_plant)
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
-
-
 # ----------------------------------------------------------------------------- linkage
-@_jit
+@kernel
 def moment_arm_derivative(P, q, out):
     """dr/dtheta (3,) [m/rad^2]: analytic for the triangles, central difference for the bucket."""
     ph2 = q[0] + q[1]
@@ -129,7 +125,7 @@ def moment_arm_derivative(P, q, out):
 
 
 # ----------------------------------------------------------------------------- controller pieces
-@_jit
+@kernel
 def _model_force(E, t, tip, tip_rate, xe, xed, out):
     """Contact force (Eq. 24 or the fixed ground) at the reference model's tip (pose ``tip``,
     velocity ``tip_rate``)."""
@@ -143,7 +139,7 @@ def _model_force(E, t, tip, tip_rate, xe, xed, out):
     )
 
 
-@_jit
+@kernel
 def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
     """One RK4 step of the rigid-body reference model over the period, torque held (Eq. 3).
 
@@ -214,7 +210,7 @@ def _advance_model(P, E, C, t0, q, qd, torque, xe0, xed, work):
         qd[i] = x[3 + i]
 
 
-@_jit
+@kernel
 def _tde(C, S, dt_off, q1, q2, tau, tau_e_prev, tau_prev, q, u_acc, J, force, out, work):
     """Eqs. (4), (22) [C]: tau = D~ U + H^ + tau_e, H^ = tau_{k-1} - tau_e,{k-1} - D~ qdd_{k-1}.
 
@@ -238,7 +234,7 @@ def _tde(C, S, dt_off, q1, q2, tau, tau_e_prev, tau_prev, q, u_acc, J, force, ou
         S[tau_e_prev + i] = tau_e[i]
 
 
-@_jit
+@kernel
 def _valve_feedforward(P, force, rate, out):
     """The valve feed-forward (:func:`~excavsim.control.valve_feedforward.valve_feedforward_law`)
     of the three cylinders into ``out``."""
@@ -249,7 +245,7 @@ def _valve_feedforward(P, force, rate, out):
         )  # fmt: skip
 
 
-@_jit
+@kernel
 def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
     """Eq. (15) written in full (docs/basis.md §5), with anti-windup and saturation."""
     delta = C[PERIOD]
@@ -265,7 +261,7 @@ def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
     S[S_PRIMED] = 1.0
 
 
-@_jit
+@kernel
 def controller_step(
     P,
     E,

@@ -40,6 +40,7 @@ from excavsim.model.hydraulic_laws import (
     spool_acceleration_law,
     valve_flow_law,
 )
+from excavsim.model.kernel import inline_kernel, kernel
 from excavsim.model.plant_params import PLANT_PARAMS
 from excavsim.model.plant_state import PLANT_STATE
 
@@ -136,18 +137,12 @@ def free_space() -> np.ndarray:
     return np.zeros(N_CONTACT)
 
 
+# the drivers that allocate their scratch arrays (with numba's runtime); the inner kernels are
+# model.kernel's (no allocation, no runtime)
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
-# inlined into its callers at numba level (a call with 17 scalar arguments measured slower)
-# (_nrt is numba's switch for code without its runtime; numba's type stubs do not list it)
-_jit_inline = nb.njit(  # type: ignore[call-overload]
-    cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False
-)
-# the inner-loop kernels: no allocation, so no reference-counting runtime (see the module docstring;
-# a kernel that tried to allocate would fail to compile with "NRT required but not enabled")
-_jit_kernel = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
-@_jit_kernel
+@kernel
 def bucket_length_and_arm(P, cos_t3, sin_t3):
     """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, docs/basis.md §1.7).
 
@@ -189,7 +184,7 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
     return length, (cu * rhs1 * a22 - cv * rhs1 * a21) / length
 
 
-@_jit_inline
+@inline_kernel
 def rigid_acceleration(
     P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
 ):
@@ -261,7 +256,7 @@ def rigid_acceleration(
     )
 
 
-@_jit_inline
+@inline_kernel
 def _triangle(P, i, cos_theta, sin_theta):
     """Length L [m] and moment arm r [m/rad] of triangle cylinder i (0 boom, 1 arm)."""
     sig = P[TRI_SIGMA + i]
@@ -273,7 +268,7 @@ def _triangle(P, i, cos_theta, sin_theta):
     return length, 0.5 * sig * two_ab * sin_psi / length
 
 
-@_jit_inline
+@inline_kernel
 def _cylinder(P, i, length, xpd, x, u, dx):
     """Valve, chambers and spool of cylinder i: writes their rates into ``dx``, returns the force.
 
@@ -306,7 +301,7 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     )
 
 
-@_jit_kernel
+@kernel
 def derivative(P, E, x, u, t, xe, xed, dx):
     """Write dx/dt of the 18-state plant (layout: plant_state.PLANT_STATE) into ``dx``.
 
@@ -322,7 +317,7 @@ def derivative(P, E, x, u, t, xe, xed, dx):
     derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, xed, dx)
 
 
-@_jit_inline
+@inline_kernel
 def absolute_angles(x):
     """The absolute link angles phi_1 = theta1, phi_2 = theta1 + theta2, phi_3 = phi_2 + theta3."""
     ph2 = x[X_THETA] + x[X_THETA + 1]
@@ -333,7 +328,7 @@ def absolute_angles(x):
 _SMALL_ANGLE = 1e-2
 
 
-@_jit_inline
+@inline_kernel
 def _sincos_near(angle, base, sin_base, cos_base):
     """(sin, cos) of ``angle`` from those of a nearby ``base`` angle: the rotation by
     d = angle - base with sin d, cos d from their Taylor series, whose first omitted terms are
@@ -348,7 +343,7 @@ def _sincos_near(angle, base, sin_base, cos_base):
     return sin_base * cos_d + cos_base * sin_d, cos_base * cos_d - sin_base * sin_d
 
 
-@_jit_kernel
+@kernel
 def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, xed, dx):
     """:func:`derivative` with the contact coefficients (:func:`contact_coefficients`) and the
     sines and cosines of the absolute link angles (:func:`absolute_angles`) already evaluated."""
@@ -376,7 +371,7 @@ def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, x
     dx[X_THETA_DOT + 2] = a3
 
 
-@_jit_kernel
+@kernel
 def check_state(P, x):
     """Return (status, index) for a state: OK, non-finite, end stop or relief (module codes)."""
     total = 0.0
@@ -399,7 +394,7 @@ def check_state(P, x):
     return OK, -1
 
 
-@_jit_kernel
+@kernel
 def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     """Advance ``x`` in place by ``n_sub`` RK4 steps of ``h`` with the command ``u`` held.
 
@@ -460,7 +455,7 @@ def rk4_advance(P, E, x, u, t0, h, n_sub, xe0, xed, work):
     return OK, -1, n_sub
 
 
-@_jit_kernel
+@kernel
 def store_row(table, k, row):
     """``table[k, :] = row`` without the temporary copy of numba's slice assignment (needs the NRT)."""
     for j in range(row.shape[0]):
@@ -480,7 +475,7 @@ def run_open_loop(P, E, x0, commands, xe, xed, t0, h, n_sub, states):
     )
 
 
-@_jit_kernel
+@kernel
 def _open_loop_ticks(P, E, x, commands, xe, xed, t0, h, n_sub, states, work):
     # the tick loop of run_open_loop, on its scratch arrays (no allocation, no reference counts)
     store_row(states, 0, x)
@@ -495,7 +490,7 @@ def _open_loop_ticks(P, E, x, commands, xe, xed, t0, h, n_sub, states, work):
     return OK, -1, n_ticks, n_sub
 
 
-@_jit_kernel
+@kernel
 def cylinder_geometry(P, q, out_length, out_arm):
     """Cylinder lengths L (3,) [m] and moment arms r (3,) [m/rad] at joint angles ``q``."""
     ph2 = q[0] + q[1]
@@ -508,7 +503,7 @@ def cylinder_geometry(P, q, out_length, out_arm):
     out_length[2], out_arm[2] = bucket_length_and_arm(P, co3 * co2 + s3 * s2, s3 * co2 - co3 * s2)
 
 
-@_jit_inline
+@inline_kernel
 def _tip_state(P, x):
     """Tip pose and velocity (x, y, gamma, xdot, ydot) of plant state ``x`` (Eq. 2 and J qdot)."""
     return kinematics.tip_state(P[LINK_LENGTH : LINK_LENGTH + 3], x)
@@ -538,7 +533,7 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
         tip[k, 0], tip[k, 1], tip[k, 2], tip_rate[k, 0], tip_rate[k, 1] = _tip_state(P, x)
 
 
-@_jit_kernel
+@kernel
 def contact_force(P, E, x, t, xe, xed, out):
     """Contact force (2,) of the tip on the environment at state ``x`` (Eq. 24 or the fixed
     ground, :func:`contact_law`), into ``out``."""

@@ -6,7 +6,6 @@ for the built-in controller.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from excavsim.control import cascade
@@ -19,12 +18,10 @@ from excavsim.control.compiled_cascade import (
 )
 from excavsim.control.controller_blocks import initial_memory, pack_controller
 from excavsim.model import compiled_plant
-
-# no reference-counting runtime in the per-tick code (it never allocates; see excavsim.model.kernel)
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
+from excavsim.model.kernel import kernel
 
 
-@_jit
+@kernel
 def run_closed_loop(
     P,
     E,

@@ -25,7 +25,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from excavsim.control import cascade, compiled_cascade, controller_blocks
@@ -49,12 +48,11 @@ from excavsim.model.environment import (
     SpringDamper,
 )
 from excavsim.model.joints import JOINTS
+from excavsim.model.kernel import kernel
 from excavsim.model.plant_state import STATE_COLUMNS
 from excavsim.sim import closed_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 N_MEASURED = MEASURED.size  # the Observation's measured signals
 _M_STROKE = MEASURED.offset("stroke")
@@ -68,7 +66,7 @@ _FORCE = TICK_OUTPUTS.offset("force")
 _STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")
 
 
-@_jit
+@kernel
 def observe(P, E, x, t, xe, xed, geometry, measured):
     """The measured signals of plant state ``x`` at time ``t`` into ``measured`` (MEASURED).
 
