@@ -201,16 +201,28 @@ class Controller(Protocol):
         ...
 
 
+#: The command kinds' values, as messages list them.
+COMMAND_VALUES = ", ".join(repr(k.value) for k in CommandKind)
+
+
+def to_command_kind(value) -> CommandKind | None:
+    """The :class:`CommandKind` ``value`` names (a kind or its text), ``None`` when it names none."""
+    try:
+        return CommandKind(value.value if isinstance(value, CommandKind) else value)
+    except ValueError:
+        return None
+
+
 def command_kind(controller: object) -> CommandKind:
     """The :class:`CommandKind` a controller declares (``"valve"`` when it declares none)."""
-    kind = getattr(controller, "commands", CommandKind.VALVE)
-    try:
-        return CommandKind(kind.value if isinstance(kind, CommandKind) else kind)
-    except ValueError:
-        allowed = ", ".join(repr(k.value) for k in CommandKind)
+    declared = getattr(controller, "commands", CommandKind.VALVE)
+    kind = to_command_kind(declared)
+    if kind is None:
         raise ControllerError(
-            f"controller {controller_name(controller)}: commands = {kind!r}; allowed: {allowed}"
-        ) from None
+            f"controller {controller_name(controller)}: commands = {declared!r}; "
+            f"allowed: {COMMAND_VALUES}"
+        )
+    return kind
 
 
 def controller_name(controller: object) -> str:

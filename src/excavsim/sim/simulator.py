@@ -30,6 +30,7 @@ import numpy as np
 from excavsim.control import cascade, compiled_cascade, controller_blocks
 from excavsim.control.cascade_controller import CascadeController
 from excavsim.control.protocol import (
+    COMMAND_VALUES,
     MEASURED,
     CommandKind,
     ControllerError,
@@ -37,6 +38,7 @@ from excavsim.control.protocol import (
     TaskReference,
     command_kind,
     controller_name,
+    to_command_kind,
 )
 from excavsim.control.tick_outputs import TICK_OUTPUTS
 from excavsim.model import compiled_plant, kinematics, plant
@@ -47,9 +49,7 @@ from excavsim.model.environment import (
     FreeSpace,
     SpringDamper,
 )
-from excavsim.model.joints import JOINTS
 from excavsim.model.kernel import kernel
-from excavsim.model.plant_state import STATE_COLUMNS
 from excavsim.sim import closed_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.result import Result
@@ -116,6 +116,7 @@ class Simulator:
                     )
         self.setup = setup
         self._trusted = False  # set for the built-in cascade: its NaN stops the run, as compiled
+        self._own: set[str] | None = None  # the Result's own signal names, found when needed
         s = self.setup
         self._P = plant.compiled_params(s.params.machine)
         self._E = np.ascontiguousarray(s.contact_params)
@@ -165,6 +166,7 @@ class Simulator:
             self._Jd = np.zeros((3, 3))
             self._MW = np.zeros((7, 6))
             self._tip_ref = np.zeros((3, 2))  # position, velocity, acceleration of a tip command
+            self._zero2 = np.zeros(2)  # no tip reference: stroke commands
             self._last_direction = self._direction[0].copy()
         self._observation = self._observe()
         return self._observation
@@ -233,7 +235,7 @@ class Simulator:
             ok = True
         elif self.commands is CommandKind.STROKE:
             ref = _vector(command, 3, "stroke reference [m]")
-            zero2 = self._tip_ref[0] * 0.0
+            zero2 = self._zero2
             ok = self._controller_tick(k, zero2, zero2, zero2, zero2, ref, row)
         else:
             ref = self._tip_command(command)
@@ -241,9 +243,7 @@ class Simulator:
                 k, ref[0], ref[1], ref[2], self._last_direction, self._stroke_ref[k], row
             )
         if not ok:
-            self._status = compiled_plant.UNREACHABLE
-            self._k = k + 1
-            self._states[k + 1] = self._x
+            self.stop_unreachable()
             return self._observation
         u = np.ascontiguousarray(row[_U : _U + 3])
         s = self.setup
@@ -296,7 +296,7 @@ class Simulator:
                 row[start : start + size] = v
                 continue
             names = [name] if v.size == 1 else [f"{name}_{i}" for i in range(v.size)]
-            taken = [c for c in names if c in _RECORDED_SIGNALS]
+            taken = [c for c in names if c in self._own_signals()]
             if taken:
                 raise ValueError(
                     f"signal {name!r}: {taken[0]!r} is a signal excavsim records itself; "
@@ -307,6 +307,16 @@ class Simulator:
                     self._extra[column] = np.full(self._n, np.nan)
                     self._extra_units[column] = (units or {}).get(name, "-")
                 self._extra[column][self._k] = value_i
+
+    def _own_signals(self) -> set[str]:
+        """The signals excavsim records itself in this run's Result (what assemble names)."""
+        if self._own is None:
+            empty = closed_loop.assemble(
+                self.setup, self._states[:1], self._outputs[:0], compiled_plant.OK, -1, 0,
+                Backend.COMPILED,
+            )  # fmt: skip
+            self._own = set(empty.names())
+        return self._own
 
     def stop_unreachable(self) -> None:
         """End the run here: the controller commanded a tip pose out of reach."""
@@ -420,14 +430,6 @@ class Simulator:
 
 _OUTPUT_FIELDS = {f.name: f.size for f in TICK_OUTPUTS.fields}
 _OUTPUT_COLUMN_INDEX = {c: i for i, c in enumerate(TICK_OUTPUTS.columns())}
-# every signal a closed-loop Result has besides a controller's own (closed_loop.assemble)
-_RECORDED_SIGNALS = (
-    set(STATE_COLUMNS)
-    | set(TICK_OUTPUTS.columns())
-    | {f"{s}_{j}" for s in ("stroke", "stroke_rate") for j in JOINTS}
-    | {"tip_x", "tip_y", "tip_gamma", "contour_error"}
-    | {f"{s}_{a}" for s in ("ref", "env", "desired_force") for a in "xy"}
-)
 
 
 class CheckedContact:
@@ -466,14 +468,14 @@ def with_contact(setup: closed_loop.Setup, contact) -> closed_loop.Setup:
     return dataclasses.replace(setup, params=params, contact_params=block)
 
 
-def _command_kind(kind) -> CommandKind:
-    try:
-        return CommandKind(kind.value if isinstance(kind, CommandKind) else kind)
-    except ValueError:
-        allowed = ", ".join(repr(k.value) for k in CommandKind)
+def _command_kind(value) -> CommandKind:
+    kind = to_command_kind(value)
+    if kind is None:
         raise ValueError(
-            f"commands: {_shown(kind)}; allowed: None (the scenario's own controller), {allowed}"
-        ) from None
+            f"commands: {_shown(value)}; allowed: None (the scenario's own controller), "
+            f"{COMMAND_VALUES}"
+        )
+    return kind
 
 
 def _shown(value) -> str:
@@ -521,7 +523,7 @@ def run_controller(
         raise ControllerError(f"controller {name}: init raised {_error_text(exc)}") from exc
     obs = sim.observation
     while not sim.done:
-        where = f"controller {name}: tick {sim.tick} (t = {sim.time:.4f} s)"
+        where = _Where(name, sim.tick, sim.time)
         try:
             returned = controller.step(state, obs)
         except kinematics.UnreachableError:
@@ -546,6 +548,18 @@ def run_controller(
         except ValueError as exc:
             raise ControllerError(f"{where}: {exc}") from exc
     return sim.result(backend, controller=name)
+
+
+class _Where:
+    """'controller NAME: tick K (t = T s)', formatted only when a message needs it."""
+
+    __slots__ = ("name", "tick", "time")
+
+    def __init__(self, name: str, tick: int, time: float):
+        self.name, self.tick, self.time = name, tick, time
+
+    def __format__(self, spec: str) -> str:
+        return f"controller {self.name}: tick {self.tick} (t = {self.time:.4f} s)"
 
 
 def _error_text(exc: BaseException) -> str:
