@@ -526,11 +526,21 @@ def plant_outputs(P, states, strokes, stroke_rates, tip, tip_rate):
             tip[k, :] = np.nan
             tip_rate[k, :] = np.nan
             continue
-        cylinder_geometry(P, x, length, arm)
-        for i in range(3):
-            strokes[k, i] = length[i] - P[LENGTH_MIN + i]
-            stroke_rates[k, i] = arm[i] * x[X_THETA_DOT + i]
-        tip[k, 0], tip[k, 1], tip[k, 2], tip_rate[k, 0], tip_rate[k, 1] = _tip_state(P, x)
+        tip[k, 0], tip[k, 1], tip[k, 2], tip_rate[k, 0], tip_rate[k, 1] = measure(
+            P, x, length, arm, strokes[k], stroke_rates[k]
+        )
+
+
+@kernel
+def measure(P, x, length, arm, strokes, stroke_rates):
+    """Strokes and stroke rates (3,) of plant state ``x`` into ``strokes`` and ``stroke_rates``
+    (``length``, ``arm`` (3,) scratch); returns the tip pose and velocity (x, y, gamma, xdot, ydot).
+    """
+    cylinder_geometry(P, x, length, arm)
+    for i in range(3):
+        strokes[i] = length[i] - P[LENGTH_MIN + i]
+        stroke_rates[i] = arm[i] * x[X_THETA_DOT + i]
+    return _tip_state(P, x)
 
 
 @kernel

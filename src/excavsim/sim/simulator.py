@@ -42,7 +42,6 @@ from excavsim.control.protocol import (
 )
 from excavsim.control.tick_outputs import TICK_OUTPUTS
 from excavsim.model import compiled_plant, kinematics, plant
-from excavsim.model.compiled_plant import LENGTH_MIN, X_THETA_DOT
 from excavsim.model.environment import (
     ContactModelError,
     FixedGround,
@@ -70,14 +69,13 @@ _STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")
 def observe(P, E, x, t, xe, xed, geometry, measured):
     """The measured signals of plant state ``x`` at time ``t`` into ``measured`` (MEASURED).
 
-    Strokes and stroke rates, tip pose and velocity, and the contact force on the environment at
-    ``xe``/``xed``, computed by the same compiled functions that record a run's signals.
+    Strokes and stroke rates, tip pose and velocity (:func:`compiled_plant.measure`, as a run's
+    recorded signals), and the contact force on the environment at ``xe``/``xed``.
     """
-    compiled_plant.cylinder_geometry(P, x, geometry[0], geometry[1])
-    for i in range(3):
-        measured[_M_STROKE + i] = geometry[0, i] - P[LENGTH_MIN + i]
-        measured[_M_STROKE_RATE + i] = geometry[1, i] * x[X_THETA_DOT + i]
-    tx, ty, gamma, vx, vy = compiled_plant._tip_state(P, x)
+    tx, ty, gamma, vx, vy = compiled_plant.measure(
+        P, x, geometry[0], geometry[1], measured[_M_STROKE : _M_STROKE + 3],
+        measured[_M_STROKE_RATE : _M_STROKE_RATE + 3],
+    )  # fmt: skip
     measured[_M_TIP] = tx
     measured[_M_TIP + 1] = ty
     measured[_M_TIP_GAMMA] = gamma
