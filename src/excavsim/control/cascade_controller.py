@@ -11,11 +11,7 @@ from __future__ import annotations
 
 from excavsim.control import cascade
 from excavsim.control.protocol import CommandKind, Observation
-from excavsim.model.plant_state import PLANT_STATE
-
-_THETA = slice(PLANT_STATE.offset("theta"), PLANT_STATE.offset("theta") + 3)
-_P_HEAD = slice(PLANT_STATE.offset("p_head"), PLANT_STATE.offset("p_head") + 3)
-_P_ROD = slice(PLANT_STATE.offset("p_rod"), PLANT_STATE.offset("p_rod") + 3)
+from excavsim.model import plant
 
 
 class CascadeController:
@@ -28,7 +24,9 @@ class CascadeController:
         """The cascade's parameters from the run's setup and its bumpless initial state."""
         params = setup.params
         x0 = setup.x0
-        return params, cascade.init(params, x0[_THETA], setup.u0, x0[_P_HEAD], x0[_P_ROD])
+        return params, cascade.init(
+            params, x0[plant.THETA], setup.u0, x0[plant.P_HEAD], x0[plant.P_ROD]
+        )
 
     def step(self, state, observation: Observation):
         """One tick of :func:`excavsim.control.cascade.step`: valve commands, new state, and the

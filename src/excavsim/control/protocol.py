@@ -33,8 +33,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from excavsim.model import plant
 from excavsim.model.layout import Field, Layout
-from excavsim.model.plant_state import PLANT_STATE
 
 
 class CommandKind(enum.Enum):
@@ -48,13 +48,6 @@ class CommandKind(enum.Enum):
 class ControllerError(ValueError):
     """A user controller that failed: the message names the controller and the tick."""
 
-
-_THETA = PLANT_STATE.offset("theta")
-_THETA_DOT = PLANT_STATE.offset("theta_dot")
-_P_HEAD = PLANT_STATE.offset("p_head")
-_P_ROD = PLANT_STATE.offset("p_rod")
-_SPOOL = PLANT_STATE.offset("spool")
-_SPOOL_RATE = PLANT_STATE.offset("spool_rate")
 
 #: The measured signals of an :class:`Observation`: the layout of its ``measured`` block (columns
 #: named as the signals of a result: ``stroke_boom``, ``tip_x``, ``tip_gamma``, ``force_y``, ...).
@@ -145,27 +138,27 @@ class Observation:
 
     @property
     def q(self) -> np.ndarray:
-        return self.state[_THETA : _THETA + 3]
+        return self.state[plant.THETA]
 
     @property
     def qd(self) -> np.ndarray:
-        return self.state[_THETA_DOT : _THETA_DOT + 3]
+        return self.state[plant.THETA_DOT]
 
     @property
     def p_head(self) -> np.ndarray:
-        return self.state[_P_HEAD : _P_HEAD + 3]
+        return self.state[plant.P_HEAD]
 
     @property
     def p_rod(self) -> np.ndarray:
-        return self.state[_P_ROD : _P_ROD + 3]
+        return self.state[plant.P_ROD]
 
     @property
     def spool(self) -> np.ndarray:
-        return self.state[_SPOOL : _SPOOL + 3]
+        return self.state[plant.SPOOL]
 
     @property
     def spool_rate(self) -> np.ndarray:
-        return self.state[_SPOOL_RATE : _SPOOL_RATE + 3]
+        return self.state[plant.SPOOL_RATE]
 
     @property
     def stroke(self) -> np.ndarray:

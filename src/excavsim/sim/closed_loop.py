@@ -1,11 +1,12 @@
-"""The multi-rate closed loop: controller every delta, plant RK4 substeps of h, command held.
+"""A run's setup and record: what the closed loop needs from a scenario, and its Result.
 
-``simulate(scenario)`` builds the controller of the scenario (:mod:`excavsim.control.cascade`),
-precomputes the task references at every tick, starts the machine at rest at the path's first
-point with its holding pressures, and runs the loop. Two implementations of the controller tick:
-the readable Python reference (``Backend.REFERENCE``, :func:`excavsim.control.cascade.step`) and the
-compiled twin (``Backend.COMPILED``, :mod:`excavsim._loop`); both drive the same compiled plant
-core, and ``tests/test_closed_loop.py`` holds them equal.
+:func:`build` derives everything a run needs from a scenario once (the controller's parameters,
+the task's references at every tick, the machine at rest at the path's first point with its
+holding pressures, the contact block); :func:`assemble` turns the recorded states and tick
+outputs into a :class:`~excavsim.sim.result.Result` of named signals with units. The loops that
+run between the two are :mod:`excavsim.sim.compiled_loop` (all in numba) and
+:mod:`excavsim.sim.simulator` (a controller in Python at every tick); ``excavsim.simulate``
+(:mod:`excavsim.sim.simulate`) chooses.
 """
 
 from __future__ import annotations
