@@ -28,8 +28,8 @@ def load_controller(spec: str) -> object:
         spec,
         "--controller",
         ("init", "step"),
-        "a controller (the protocol: init(setup) -> state, step(state, observation) -> "
-        "(command, state))",
+        "a controller",
+        "the protocol: init(setup) -> state, step(state, observation) -> (command, state)",
         ControllerError,
     )
 
@@ -40,12 +40,15 @@ def load_contact(spec: str) -> object:
         spec,
         "--contact",
         ("force",),
-        "a contact model (force(t, x, xdot, x_env, xdot_env) -> (fx, fy))",
+        "a contact model",
+        "force(t, x, xdot, x_env, xdot_env) -> (fx, fy)",
         ContactModelError,
     )
 
 
-def _load(spec: str, option: str, methods, what: str, error: type[Exception]) -> object:
+def _load(
+    spec: str, option: str, methods, what: str, protocol: str, error: type[Exception]
+) -> object:
     where, sep, name = spec.rpartition(":")
     if not sep or not where or not name.isidentifier():
         raise error(f"{option} {spec!r}: {_FORM}")
@@ -62,8 +65,8 @@ def _load(spec: str, option: str, methods, what: str, error: type[Exception]) ->
     missing = [m for m in methods if not callable(getattr(obj, m, None))]
     if missing:
         raise error(
-            f"{option} {spec!r}: {name} is not {what.split(' (')[0]}: it has no "
-            f"{' or '.join(missing)} ({what.split(' (', 1)[1]}"
+            f"{option} {spec!r}: {name} is not {what}: it has no {' or '.join(missing)} "
+            f"({protocol})"
         )
     return obj
 
