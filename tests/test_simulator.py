@@ -163,9 +163,8 @@ def test_a_python_controller_runs_in_the_closed_loop():
     result = excavsim.simulate(scenario, controller=_Hold())
     assert result.ok and result.meta["controller"] == "hold"
     assert result.units["effort"] == "V^2"
-    np.testing.assert_allclose(
-        result["effort"], float(np.sum(np.square(result["u_boom"][0]))) * 0 + result["effort"][0]
-    )
+    commands = np.column_stack([result[f"u_{j}"] for j in ("boom", "arm", "bucket")])
+    np.testing.assert_allclose(result["effort"], np.sum(commands**2, axis=1), rtol=1e-15)
     # holding the holding command keeps the machine at rest (the step is not followed)
     assert np.ptp(result["stroke_arm"]) < 1e-4
     assert not np.any(np.isnan(result["stroke_ref_arm"]))  # the task's references are recorded
