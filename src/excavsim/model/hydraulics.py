@@ -111,24 +111,17 @@ def valve_flows(machine: Machine, spool, p1, p2):
     no valve leakage: the valve's null flow-pressure gain is lumped into the cylinder's C_tp). A
     chamber above supply (or below tank) drives flow backwards through its edge; f keeps the sign.
     """
-    x, p1, p2, kv, r = np.broadcast_arrays(
+    return _per_element(  # the compiled core's law, per cylinder
+        valve_flow_law,
         np.clip(np.asarray(spool, dtype=float), -1.0, 1.0),
-        np.asarray(p1, dtype=float),
-        np.asarray(p2, dtype=float),
         machine.valve_coefficient,
         machine.meter_out_ratio,  # the edge to tank is the meter-out edge
+        machine.supply_pressure,
+        machine.tank_pressure,
+        p1,
+        p2,
+        machine.orifice_smoothing_pressure,
     )
-    q1, q2 = np.empty(x.shape), np.empty(x.shape)
-    ps, pt, p_lin = (
-        float(machine.supply_pressure),
-        float(machine.tank_pressure),
-        float(machine.orifice_smoothing_pressure),
-    )
-    for k in np.ndindex(x.shape):  # the compiled core's law, per cylinder
-        q1[k], q2[k] = valve_flow_law(
-            float(x[k]), float(kv[k]), float(r[k]), ps, pt, float(p1[k]), float(p2[k]), p_lin
-        )
-    return q1, q2
 
 
 def spool_acceleration(machine: Machine, spool, spool_rate, u):
@@ -222,19 +215,21 @@ def pressure_rates(machine: Machine, x_p, xp_dot, p1, p2, q1, q2):
     the piston from head to rod (C_tp = C_ip + C_ep / 2 lumps the external part, [C] Eq. 8).
     """
     v1, v2 = chamber_volumes(machine, x_p)
-    args = np.broadcast_arrays(
-        v1, v2, machine.area_head, machine.area_rod, machine.leakage,
-        np.asarray(xp_dot, dtype=float), np.asarray(p1, dtype=float),
-        np.asarray(p2, dtype=float), np.asarray(q1, dtype=float), np.asarray(q2, dtype=float),
-    )  # fmt: skip
-    dp1, dp2 = np.empty(args[0].shape), np.empty(args[0].shape)
-    beta, p_min = float(machine.bulk_modulus), float(machine.minimum_pressure)
-    for k in np.ndindex(dp1.shape):  # the compiled core's law (Eq. 7), per cylinder
-        v1k, v2k, a1, a2, ctp, xpd, p1k, p2k, q1k, q2k = (float(a[k]) for a in args)
-        dp1[k], dp2[k] = pressure_rate_law(
-            beta, v1k, v2k, a1, a2, ctp, p_min, xpd, p1k, p2k, q1k, q2k
-        )
-    return dp1, dp2
+    return _per_element(  # the compiled core's law (Eq. 7), per cylinder
+        pressure_rate_law,
+        machine.bulk_modulus,
+        v1,
+        v2,
+        machine.area_head,
+        machine.area_rod,
+        machine.leakage,
+        machine.minimum_pressure,
+        xp_dot,
+        p1,
+        p2,
+        q1,
+        q2,
+    )
 
 
 def cylinder_force(machine: Machine, p1, p2, xp_dot):
@@ -257,15 +252,29 @@ def cylinder_force(machine: Machine, p1, p2, xp_dot):
     numpy.ndarray, shape (3,)
         F [N], positive pushing the rod out; the joint torque is ``r * F``.
     """
-    args = np.broadcast_arrays(
-        np.asarray(p1, dtype=float), np.asarray(p2, dtype=float), machine.area_head,
-        machine.area_rod, machine.viscous_friction, machine.coulomb_friction,
-        1.0 / machine.friction_velocity, np.asarray(xp_dot, dtype=float),
-    )  # fmt: skip
-    force = np.empty(args[0].shape)
-    for k in np.ndindex(force.shape):  # the compiled core's law (Eq. 9), per cylinder
-        force[k] = cylinder_force_law(*(float(a[k]) for a in args))
-    return force
+    return _per_element(  # the compiled core's law (Eq. 9), per cylinder
+        cylinder_force_law,
+        p1,
+        p2,
+        machine.area_head,
+        machine.area_rod,
+        machine.viscous_friction,
+        machine.coulomb_friction,
+        1.0 / machine.friction_velocity,
+        xp_dot,
+    )
+
+
+def _per_element(law, *args):
+    """A scalar law (a kernel of :mod:`excavsim.model.hydraulic_laws`) evaluated element by
+    element on its broadcast arguments: an array, or a tuple of arrays for a law with several
+    results."""
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
+    shape = arrays[0].shape
+    values = [law(*(float(a[k]) for a in arrays)) for k in np.ndindex(shape)]
+    results = np.size(values[0]) if values else np.size(law(*([1.0] * len(arrays))))
+    table = np.array(values, dtype=float).reshape(shape + ((results,) if results > 1 else ()))
+    return table if results == 1 else tuple(table[..., i] for i in range(results))
 
 
 # --------------------------------------------------------------------------------- static hold
