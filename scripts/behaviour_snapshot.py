@@ -7,6 +7,8 @@ and compares a new run with the stored copy to a relative tolerance of 1e-12.
 
     .venv/bin/python scripts/behaviour_snapshot.py --store   # before a redesign
     .venv/bin/python scripts/behaviour_snapshot.py           # after each step: exit 1 on a change
+    .venv/bin/python scripts/behaviour_snapshot.py --with controller.reference_timing=next-tick
+        # a deliberate change behind a switch: the switch set back must give the stored copy
 
 ``tests/test_behaviour_preserved.py`` runs the comparison for the built-in scenarios in the suite.
 """
@@ -57,10 +59,13 @@ def run_record(result) -> dict:
     )
 
 
-def scenario_records(backends=("compiled", "reference")) -> dict:
+def scenario_records(backends=("compiled", "reference"), changes=()) -> dict:
+    """Records of every built-in scenario, each with the ``changes`` (KEY, VALUE) applied."""
     out = {}
     for name in excavsim.builtin_scenarios():
         scenario = excavsim.load_scenario(name)
+        for key, value in changes:
+            scenario = scenario.with_value(key, value)
         for backend in backends:
             result = excavsim.simulate(scenario, backend=excavsim.Backend(backend))
             out[f"{name}/{backend}"] = run_record(result)
@@ -117,13 +122,30 @@ def main() -> int:
     parser.add_argument(
         "--store", action="store_true", help="write the baseline instead of comparing"
     )
+    parser.add_argument(
+        "--with",
+        dest="changes",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="compare the built-in scenarios with this change (e.g. a switch that restores an "
+        "earlier behaviour, controller.reference_timing=next-tick); skips reproduce",
+    )
     args = parser.parse_args()
-    new = {"scenarios": scenario_records(), "reproduce": reproduce_records()}
+    changes = [tuple(c.split("=", 1)) for c in args.changes]
+    if changes:
+        if args.store:
+            parser.error("--with compares only; it cannot --store")
+        new = {"scenarios": scenario_records(changes=changes)}
+    else:
+        new = {"scenarios": scenario_records(), "reproduce": reproduce_records()}
     if args.store:
         BASELINE.write_text(json.dumps(new, indent=1, sort_keys=True) + "\n")
         print(f"stored {BASELINE}")
         return 0
     stored = json.loads(BASELINE.read_text())
+    if changes:
+        stored = {"scenarios": stored["scenarios"]}
     found = differences(stored, new)
     for line in found[:50]:
         print(line)

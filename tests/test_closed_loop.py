@@ -52,6 +52,8 @@ CASES = {
         "fixed-ground-levelling",
         {"controller__architecture": "hydraulic", "environment__friction_coefficient": 0.4},
     ),
+    "paper-next-tick": ("paper-levelling", {"controller__reference_timing": "next-tick"}),
+    "hydraulic-next-tick": ("hydraulic-levelling", {"controller__reference_timing": "next-tick"}),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
 }
@@ -175,3 +177,25 @@ def test_polyline_task_level_then_slope():
     level = (result.t > 1.0) & (result["ref_x"] > 5.05)
     assert np.allclose(result["ref_y"][level], 0.5)
     assert result.metrics()["contour_error_rms_mm"] < 15.0
+
+
+@pytest.mark.parametrize("name", ["realistic-levelling", "hydraulic-levelling"])
+def test_aligned_references_remove_the_one_tick_lead(name):
+    """The servos track the commanded state of their own instant: during the motion the machine's
+    tip is where the command is (to a fraction of v delta), while with the next-tick reading it
+    runs ahead of it by about one tick of motion, v delta (the lead a stiff ground turns into a
+    force error)."""
+    s = load_scenario(name)  # the paper architecture, the hydraulic one
+    lead = {}
+    for timing in ("aligned", "next-tick"):
+        r = simulate(s.with_value("controller.reference_timing", timing))
+        assert r.ok, r.stop
+        # the commanded tip at t_k: recorded at tick k (aligned) or, as the state after the
+        # update, at tick k - 1 (next-tick)
+        command = r["command_x"] if timing == "aligned" else np.roll(r["command_x"], 1)
+        w = (r.t > 3.0) & (r.t < 6.0)  # mid-motion, the tip speed near its peak
+        v = np.gradient(command, r.t)[w]
+        ahead = (r["tip_x"] - command)[w] * np.sign(v)  # > 0: ahead along the motion
+        lead[timing] = float(np.mean(ahead) / np.mean(np.abs(v) * s.timing.control_period))
+    assert abs(lead["aligned"]) < 0.25, lead  # in ticks of motion
+    assert lead["next-tick"] > 0.6, lead

@@ -497,7 +497,7 @@ def test_missing_part_of_a_sinusoid(data, part):
         (("environment",), "damping_x, damping_y, enabled, kind, offset, stiffness_x, stiffness_y"),
         (("environment", "stiffness_x"), "amplitude, angular_frequency, frequency_unit, offset"),
         (("force",), "desired"),
-        (("controller",), "architecture, contour, impedance, reference_model, servo"),
+        (("controller",), "architecture, contour, impedance, reference_model, reference_timing"),
         (("controller", "impedance"), "adaptation_gain, damping, mass"),
         (("controller", "reference_model"), "inertia_estimate_scale, orientation_kd"),
         (("controller", "servo"), "feedforward_gain, integral_gain, kind, leak_constant"),

@@ -360,11 +360,11 @@ def test_the_worked_example_of_the_docs():
             r["contour_error_rms_mm"] for r in stable if r["controller.contour.enabled"] is contour
         ]
         assert errors == sorted(errors)  # grows with eta
-        assert 2.5 < errors[0] < 4.0 and 40.0 < errors[-1] < 55.0
+        assert 2.5 < errors[0] < 4.0 and 40.0 < errors[-1] < 65.0
     on, off = stable[0::2], stable[1::2]
     for a, b in zip(on, off, strict=True):  # contour compensation barely matters here
         assert a["contour_error_rms_mm"] == pytest.approx(b["contour_error_rms_mm"], rel=0.1)
-    unstable = [r for r in rows if r[eta] >= 0.092]
+    unstable = [r for r in rows if r[eta] >= 0.074]
     assert {r["status"] for r in unstable} == {"stopped"}
     assert {r["stop_cause"] for r in unstable} == {"commanded tip pose out of reach"}
     assert all(3.5 < r["stop_time_s"] < 5.0 for r in rows if r[eta] == 0.2)

@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from excavsim.analysis.scoring import Windows, default_windows
-from excavsim.control.cascade import Architecture
+from excavsim.control.cascade import Architecture, ReferenceTiming
 from excavsim.control.trajectory import LinePath, PolylinePath
 from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
 from excavsim.files.units import UNITS
@@ -312,6 +312,7 @@ class ControllerSpec:
     servo: ServoSpec
     contour: ContourSpec
     tde_feedforward: TdeFeedforwardSpec
+    reference_timing: ReferenceTiming = ReferenceTiming.ALIGNED
 
 
 # ------------------------------------------------------------------------------------ the schema
@@ -620,6 +621,17 @@ SCHEMA: tuple[KeySpec, ...] = (
         choices=Architecture,
         meaning="Mode B, docs/basis.md §4.8 (impedance on a rigid-body reference model that the "
         "plant tracks), or Mode A, docs/basis.md §4 (admittance through the hydraulics)",
+    ),
+    KeySpec(
+        "controller.reference_timing",
+        "controller.reference_timing",
+        "choice",
+        choices=ReferenceTiming,
+        optional=True,
+        default=ReferenceTiming.ALIGNED,
+        meaning="which instant of the commanded motion the servos track at tick k: the command "
+        "at t_k (aligned), or after this tick's update, t_(k+1) (next-tick, the earlier reading, "
+        "one tick ahead; docs/model.md)",
     ),
     _q(
         "controller.impedance.mass",
@@ -1847,8 +1859,9 @@ def _plain(value: Any) -> Any:
     return value
 
 
-#: The top-level keys with_value may add when the file leaves them out: the optional texts.
-_ADDABLE = {s.key for s in SCHEMA if not s.table and s.optional and s.form == "text"}
+#: The keys with_value may add when the file leaves them out: the optional plain values (texts,
+#: choices, switches; a quantity needs its unit, so it must be in the file).
+_ADDABLE = {s.key for s in SCHEMA if s.optional and s.form in ("text", "choice", "bool")}
 
 
 def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str) -> None:
@@ -1859,8 +1872,7 @@ def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str
         if not isinstance(node, dict):  # parsed TOML: tables are dicts
             raise ScenarioError(f"{where}: {key}: unknown key; {parent} is a value, not a table")
         if part not in node:
-            optional = _ADDABLE if i == 0 else set()
-            if part in optional and i == len(parts) - 1:
+            if ".".join(parts) in _ADDABLE and i == len(parts) - 1:
                 node[part] = value
                 return
             keys = ", ".join(node) if node else "(none)"

@@ -45,6 +45,20 @@ class Architecture(enum.Enum):
     HYDRAULIC = "hydraulic"  # Mode A: admittance through the hydraulic plant
 
 
+class ReferenceTiming(enum.Enum):
+    """Which instant of the commanded motion the servos track at tick k (docs/model.md).
+
+    ``ALIGNED``: the commanded state at t_k, the instant of the measurement it is compared with
+    (the admittance's X_c,k in Mode A, the reference model before its update in Mode B).
+    ``NEXT_TICK``: the commanded state after this tick's update, i.e. at t_{k+1} (the engineering
+    basis' reading, kept to compare): the servo integrators then drive the machine one tick ahead
+    of the commanded motion, v delta, which a stiff ground turns into a force error.
+    """
+
+    ALIGNED = "aligned"
+    NEXT_TICK = "next-tick"
+
+
 @dataclass(frozen=True, eq=False)
 class CascadeParams:
     """Everything the controller knows (SI). Built from a scenario by ``closed_loop.build``.
@@ -67,6 +81,7 @@ class CascadeParams:
     feedforward_tde: tde.TimeDelayParams | None  # Mode A valve feed-forward, None = off
     contact: ContactModel | None  # force(t, x, xdot, x_env, xdot_env) of the Mode B model
     cartesian: bool = True
+    reference_timing: ReferenceTiming = ReferenceTiming.ALIGNED
 
 
 class Measurement(NamedTuple):
@@ -190,13 +205,15 @@ def _joint_commands_hydraulic(params, state, meas, ref):
         params.desired_force,
         meas.force,
     )
-    q_c = kinematics.inverse(m, imp.position[0], imp.position[1], ref.orientation)
+    # the commanded tip state the servos track: X_c,k (aligned) or X_c,k+1 after the update
+    tracked = state.impedance if params.reference_timing is ReferenceTiming.ALIGNED else imp
+    q_c = kinematics.inverse(m, tracked.position[0], tracked.position[1], ref.orientation)
     jac = kinematics.jacobian(m, q_c)
-    qd_c = np.linalg.solve(jac, np.array([imp.velocity[0], imp.velocity[1], 0.0]))
+    qd_c = np.linalg.solve(jac, np.array([tracked.velocity[0], tracked.velocity[1], 0.0]))
     u_acc = tde.joint_acceleration_command(
         jac, kinematics.jacobian_dot(m, q_c, qd_c), qd_c, np.array([accel[0], accel[1], 0.0])
     )  # Eq. (23)
-    return q_c, qd_c, u_acc, imp.position, imp, None, state.model_tde
+    return q_c, qd_c, u_acc, np.array(tracked.position, dtype=float), imp, None, state.model_tde
 
 
 def _joint_commands_paper(params, state, meas, ref):
@@ -226,7 +243,9 @@ def _joint_commands_paper(params, state, meas, ref):
     imp = impedance.ImpedanceState(
         tip_next, kinematics.jacobian(m, q_next)[:2] @ qd_next, imp.adaptive_offset
     )
-    return q_next, qd_next, u_acc, tip_next, imp, force, model_tde
+    if params.reference_timing is ReferenceTiming.ALIGNED:  # the model at t_k, as measured
+        return q, qd, u_acc, tip[:2], imp, force, model_tde, q_next, qd_next
+    return q_next, qd_next, u_acc, tip_next, imp, force, model_tde, q_next, qd_next
 
 
 def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Reference):
@@ -258,10 +277,9 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
         )
         model_q, model_qd = state.model_q, state.model_qd
     else:
-        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde = _joint_commands_paper(
-            params, state, meas, ref
+        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde, model_q, model_qd = (
+            _joint_commands_paper(params, state, meas, ref)
         )
-        model_q, model_qd = q_c, qd_c
 
     # Contour compensation (Eqs. 16-18 [C]) on the boom and arm, against the commanded path.
     tip = kinematics.forward(m, meas.q)[:2]

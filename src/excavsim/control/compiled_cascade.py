@@ -70,6 +70,7 @@ ORI_KD = CONTROLLER_PARAMS.offset("orientation_kd")
 DT_MODEL = CONTROLLER_PARAMS.offset("model_inertia")  # 9, row-major
 FF_ON = CONTROLLER_PARAMS.offset("feedforward_on")
 DT_FF = CONTROLLER_PARAMS.offset("feedforward_inertia")  # 9, row-major
+ALIGNED = CONTROLLER_PARAMS.offset("aligned_reference")  # 1.0: track the command at t_k
 N_CTRL = CONTROLLER_PARAMS.size
 
 # Controller memory offsets (S = CONTROLLER_MEMORY)
@@ -331,27 +332,39 @@ def controller_step(
     delta = C[PERIOD]
     model_force = W[12]  # (2 used)
     model_force[:] = np.nan
+    aligned = C[ALIGNED] != 0.0
     if C[ARCH] == 0.0:
-        # Mode A: admittance (Eqs. 20-21 [C]) with the measured force
+        # Mode A: admittance (Eqs. 20-21 [C]) with the measured force; the servos track X_c,k
+        # (aligned) or X_c,k+1 (after the update)
+        x_now = W[17]  # (2 used) X_c,k and Xdot_c,k
+        x_now[0] = S[S_XC]
+        x_now[1] = S[S_XC + 1]
+        xd_now = W[30]
+        xd_now[0] = S[S_VC]
+        xd_now[1] = S[S_VC + 1]
         for a in range(2):
             v[a], S[S_XC + a], S[S_VC + a], S[S_W + a] = admittance_law(
                 S[S_XC + a], S[S_VC + a], S[S_W + a], ref_vel[a], ref_acc[a], C[FORCE_D + a],
                 force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
             )  # fmt: skip
         v[2] = 0.0
-        if not kinematics.inverse_into(lengths, S[S_XC], S[S_XC + 1], orientation, q_c):
+        if not aligned:
+            for a in range(2):
+                x_now[a] = S[S_XC + a]
+                xd_now[a] = S[S_VC + a]
+        if not kinematics.inverse_into(lengths, x_now[0], x_now[1], orientation, q_c):
             return False
         kinematics.jacobian_into(lengths, q_c, J)
-        rhs[0] = S[S_VC]
-        rhs[1] = S[S_VC + 1]
+        rhs[0] = xd_now[0]
+        rhs[1] = xd_now[1]
         rhs[2] = 0.0
         kinematics.solve3(J, rhs, qd_c)
         kinematics.jacobian_dot_into(lengths, q_c, qd_c, Jd)
         for i in range(3):
             rhs[i] = v[i] - (Jd[i, 0] * qd_c[0] + Jd[i, 1] * qd_c[1] + Jd[i, 2] * qd_c[2])
         kinematics.solve3(J, rhs, u_acc)  # Eq. (23)
-        tip_c[0] = S[S_XC]
-        tip_c[1] = S[S_XC + 1]
+        tip_c[0] = x_now[0]
+        tip_c[1] = x_now[1]
     else:
         # Mode B: TDE impedance on the rigid-body reference model (Eqs. 4, 20-23)
         mq = W[13]
@@ -382,16 +395,24 @@ def controller_step(
             C, S, DT_MODEL, S_MT_Q1, S_MT_Q2, S_MT_TAU, S_MT_TAUE, S_MT_TAU,
             mq, u_acc, J, model_force, torque, W[19:21],
         )  # fmt: skip
+        if aligned:  # the servos track the model at t_k, before its update
+            for i in range(3):
+                q_c[i] = mq[i]
+                qd_c[i] = mqd[i]
+            tip_c[0] = tip[0]
+            tip_c[1] = tip[1]
         _advance_model(P, E, C, t, mq, mqd, torque, env_pos, env_vel, MW)
         for i in range(3):
             S[S_MQ + i] = mq[i]
             S[S_MQD + i] = mqd[i]
-            q_c[i] = mq[i]
-            qd_c[i] = mqd[i]
-        tip2 = W[15]
-        kinematics.forward_into(lengths, mq, tip2)
-        tip_c[0] = tip2[0]
-        tip_c[1] = tip2[1]
+        if not aligned:  # the model at t_{k+1}, after its update
+            for i in range(3):
+                q_c[i] = mq[i]
+                qd_c[i] = mqd[i]
+            tip2 = W[15]
+            kinematics.forward_into(lengths, mq, tip2)
+            tip_c[0] = tip2[0]
+            tip_c[1] = tip2[1]
 
     # contour compensation (Eqs. 16-18 [C]) against the commanded path
     tip_now = W[15]

@@ -51,6 +51,9 @@ CONTROLLER_PARAMS = Layout(
         ),
         Field("feedforward_on", 1, "-", "1.0 when the valve feed-forward TDE is on (Mode A)"),
         Field("feedforward_inertia", 9, "kg*m^2", "D~ of the feed-forward TDE (0 off)", _MATRIX),
+        Field(
+            "aligned_reference", 1, "-", "1.0: the servos track the commanded state at t_k"
+        ),  # fmt: skip
     ),
 )
 
@@ -114,6 +117,9 @@ def controller_values(params: cascade.CascadeParams, n_sub: int) -> dict[str, ob
         "model_inertia": params.model_tde.inertia_estimate,
         "feedforward_on": 0.0 if ff is None else 1.0,
         "feedforward_inertia": np.zeros(9) if ff is None else ff.inertia_estimate,
+        "aligned_reference": (
+            1.0 if params.reference_timing is cascade.ReferenceTiming.ALIGNED else 0.0
+        ),
     }
 
 

@@ -123,6 +123,7 @@ def build(scenario) -> Setup:
         feedforward_tde=feedforward_tde,
         contact=contact,
         cartesian=cartesian,
+        reference_timing=ctrl.reference_timing,
     )
     return Setup(
         scenario=scenario,
