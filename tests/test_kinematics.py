@@ -226,31 +226,28 @@ def test_vectorised_inverse_equals_the_scalar_one():
     assert 50 < reached < 400
 
 
-# --- the compiled kernels and the numpy vector forms: the two forms that remain -------------------
+# --- the tip state of the compiled measurement and Cramer's rule --------------------------------
 @given(
     st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
     st.lists(st.floats(-2.0, 2.0), min_size=3, max_size=3),
 )
 @settings(max_examples=200, deadline=None)
-def test_kernels_equal_the_vector_forms(q, qd):
-    """forward/jacobian/jacobian_dot (numpy) against the kernels the compiled code runs, and the
-    tip state's velocity against J qd (docs/architecture.md, "What is still written twice")."""
+def test_tip_state_and_solve3(q, qd):
+    """The tip state's velocity (its own form, on absolute link rates) against J qd, its pose
+    against a plain sum over the links, and Cramer's rule against J. (forward, jacobian and
+    jacobian_dot are the kernels; pinocchio and finite differences check them.)"""
     m = Machine.load("paper")
     lengths = np.ascontiguousarray(m.link_length)
     q, qd = np.array(q), np.array(qd)
-    pose = np.empty(3)
-    km.forward_into(lengths, q, pose)
-    np.testing.assert_allclose(pose, km.forward(m, q), rtol=0, atol=1e-12)
-    J = np.empty((3, 3))
-    km.jacobian_into(lengths, q, J)
-    np.testing.assert_allclose(J, km.jacobian(m, q), rtol=0, atol=1e-12)
-    Jd = np.empty((3, 3))
-    km.jacobian_dot_into(lengths, q, qd, Jd)
-    np.testing.assert_allclose(Jd, km.jacobian_dot(m, q, qd), rtol=0, atol=1e-12)
+    phi = np.cumsum(q)
+    plain = [sum(m.link_length * np.cos(phi)), sum(m.link_length * np.sin(phi)), phi[2]]
+    pose = km.forward(m, q)
+    np.testing.assert_allclose(pose, plain, rtol=0, atol=1e-12)
+    J = km.jacobian(m, q)
     x = np.concatenate([q, qd, np.zeros(12)])
     tx, ty, gamma, vx, vy = km.tip_state(lengths, x)
     np.testing.assert_allclose([tx, ty, gamma], pose, rtol=0, atol=1e-12)
-    np.testing.assert_allclose([vx, vy], (km.jacobian(m, q) @ qd)[:2], rtol=0, atol=1e-11)
+    np.testing.assert_allclose([vx, vy], (J @ qd)[:2], rtol=0, atol=1e-11)
     if np.linalg.cond(J) < 1e6:  # Cramer's rule where J is not near its stretched-arm singularity
         b = np.array([0.3, -0.2, 0.1])
         solved = np.empty(3)

@@ -281,7 +281,7 @@ def test_transmission_angle_over_the_declared_range():
 def test_power_identity_tau_thetadot_equals_force_stroke_rate():
     """tau = r F makes the joint power tau * thetadot equal the cylinder power F * xdot_p."""
     rng = np.random.default_rng(RNG_SEED)
-    dt = 1e-6  # [s]
+    dt = 1e-5  # [s]: a central difference with rounding ~1e-11 m/s, truncation below it
     for _ in range(100):
         q = rng.uniform(MACHINE.joint_min + 1e-3, MACHINE.joint_max - 1e-3)
         qdot = rng.uniform(-0.5, 0.5, 3)  # [rad/s]

@@ -19,7 +19,8 @@ One control tick (period delta) maps a measurement of the machine to valve comma
 
 Everything is a pure function: ``init(params, ...) -> CascadeState`` and
 ``step(params, state, measurement, reference) -> (TickOutput, CascadeState)``. This is the readable
-reference; :mod:`excavsim._loop` is its compiled twin (tests hold them equal).
+reference; :mod:`excavsim.control.compiled_cascade` runs the same algorithm compiled, on the same
+law kernels (``tests/test_closed_loop.py`` holds them equal).
 """
 
 from __future__ import annotations

@@ -40,7 +40,6 @@ from excavsim.model.compiled_plant import (
     P_LIN,
     P_SUPPLY,
     P_TANK,
-    TRI_A2B2,
     VALVE_COEFF,
     VALVE_GAIN,
     X_P_HEAD,
@@ -104,24 +103,6 @@ O_ADAPTIVE_W = TICK_OUTPUTS.offset("adaptive_w")  # 2
 O_MODEL_FORCE = TICK_OUTPUTS.offset("model_force")  # 2
 O_FORCE = TICK_OUTPUTS.offset("force")  # 2
 N_OUT = TICK_OUTPUTS.size
-
-
-# ----------------------------------------------------------------------------- linkage
-@kernel
-def moment_arm_derivative(P, q, out):
-    """dr/dtheta (3,) [m/rad^2]: analytic for the triangles, central difference for the bucket."""
-    ph2 = q[0] + q[1]
-    s1, co1 = math.sin(q[0]), math.cos(q[0])
-    s2, co2 = math.sin(ph2), math.cos(ph2)
-    trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
-    for i in range(2):
-        ln, r = compiled_plant._triangle(P, i, trig[i][0], trig[i][1])
-        # dr/dtheta = (a b cos(psi) - r^2) / L, with a b cos(psi) = (a^2 + b^2 - L^2) / 2
-        out[i] = (0.5 * (P[TRI_A2B2 + i] - ln * ln) - r * r) / ln
-    h = 1e-6  # same step as linkage.moment_arm_derivative
-    _, r_plus = compiled_plant.bucket_length_and_arm(P, math.cos(q[2] + h), math.sin(q[2] + h))
-    _, r_minus = compiled_plant.bucket_length_and_arm(P, math.cos(q[2] - h), math.sin(q[2] - h))
-    out[2] = (r_plus - r_minus) / (2.0 * h)
 
 
 # ----------------------------------------------------------------------------- controller pieces
@@ -412,7 +393,7 @@ def controller_step(
     arm_c = W[23]
     compiled_plant.cylinder_geometry(P, q_c, length, arm_c)
     dr = W[24]
-    moment_arm_derivative(P, q_c, dr)
+    compiled_plant.moment_arm_derivative(P, q_c, dr)
     stroke_rate = W[25]
     stroke_acc = W[26]
     for i in range(3):

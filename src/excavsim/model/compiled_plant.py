@@ -1,8 +1,14 @@
 """The compiled plant core: the 18-state derivative and fixed-step RK4, in scalar numba code.
 
-This is the fast twin of the readable numpy reference in :mod:`excavsim.model.plant`, built from
-the same equations (docs/basis.md §1–§3, paper Eqs. 3, 5, 7-10, 24); ``tests/test_plant.py`` holds
-the two equal (1e-10 over a 2-s run with a varying command).
+The laws are the model modules' kernels, inlined here with the numbers packed in ``P``: the rigid
+body of Eq. (3) (:mod:`~excavsim.model.dynamics`: mass matrix, velocity products, gravity, the
+symmetric solve), the cylinder linkages (:mod:`~excavsim.model.linkage`: triangle law, four-bar
+closure), the tip pose and Jacobian (:mod:`~excavsim.model.kinematics`), the hydraulics
+(:mod:`~excavsim.model.hydraulic_laws`) and the contact (:mod:`~excavsim.model.environment`).
+What this module adds is their composition into the derivative and its integration;
+:func:`excavsim.model.plant.derivative` composes the same laws through the numpy functions
+(readable, and open to contact models written in Python), and ``tests/test_plant.py`` holds the
+two compositions equal (1e-10 over a 2-s run with a varying command).
 
 Where the speed comes from (docs/model.md lists what was tried and did not help):
 
@@ -26,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-from excavsim.model import kinematics
+from excavsim.model import dynamics, kinematics, linkage
 from excavsim.model.environment import (
     CONTACT,
     contact_coefficients,
@@ -144,44 +150,14 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 @kernel
 def bucket_length_and_arm(P, cos_t3, sin_t3):
-    """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (four-bar, docs/basis.md §1.7).
+    """Bucket cylinder length L3 [m] and moment arm r3 [m/rad] (:func:`linkage.fourbar_law`).
 
     Takes cos and sin of theta3 (the caller has them from the absolute angles).
     """
-    l2 = P[LINK_LENGTH + 1]
-    lk = P[FB_CRANK]
-    # K = J3 + l_K (cos(theta3 + phi_K), sin(theta3 + phi_K)), arm frame
-    ku = l2 + lk * (cos_t3 * P[FB_COS_PHIK] - sin_t3 * P[FB_SIN_PHIK])
-    kv = lk * (sin_t3 * P[FB_COS_PHIK] + cos_t3 * P[FB_SIN_PHIK])
-    mu = l2 + P[FB_ROCKER]
-    mv = P[FB_ROCKER + 1]
-    du = ku - mu
-    dv = kv - mv
-    d = math.sqrt(du * du + dv * dv)
-    # unit vector M -> K (one division instead of six)
-    eu = du / d
-    ev = dv / d
-    along = 0.5 * (P[FB_DIFF2] / d + d)
-    h = math.sqrt(P[FB_LMN2] - along * along)
-    bu = mu + along * eu
-    bv = mv + along * ev
-    # N: the circle intersection on the side of larger v
-    if eu >= 0.0:
-        nu, nv = bu - h * ev, bv + h * eu
-    else:
-        nu, nv = bu + h * ev, bv - h * eu
-    cu = nu - P[FB_BASE]
-    cv = nv - P[FB_BASE + 1]
-    length = math.sqrt(cu * cu + cv * cv)
-    # dK/dtheta3 = z x (K - J3); solve [(N-K)^T; (N-M)^T] dN = [(N-K)^T dK; 0] (Cramer)
-    kdu = -kv
-    kdv = ku - l2
-    a11 = nu - ku
-    a12 = nv - kv
-    a21 = nu - mu
-    a22 = nv - mv
-    rhs1 = (a11 * kdu + a12 * kdv) / (a11 * a22 - a12 * a21)
-    return length, (cu * rhs1 * a22 - cv * rhs1 * a21) / length
+    return linkage.fourbar_law(
+        P[LINK_LENGTH + 1], P[FB_CRANK], P[FB_COS_PHIK], P[FB_SIN_PHIK], P[FB_ROCKER],
+        P[FB_ROCKER + 1], P[FB_BASE], P[FB_BASE + 1], P[FB_DIFF2], P[FB_LMN2], cos_t3, sin_t3,
+    )  # fmt: skip
 
 
 @inline_kernel
@@ -202,70 +178,37 @@ def rigid_acceleration(
     sq3 = s3 * co2 - co3 * s2
     cq23 = co3 * co1 + s3 * s1
     sq23 = s3 * co1 - co3 * s1
-    # inertia matrix D (Eq. 3, docs/basis.md §2); d_i and k_a, k_b, k_c precomputed in P
+    # the terms of Eq. (3) (model.dynamics); d_i, k_a, k_b, k_c and g_i precomputed in P
     d1, d2, d3 = P[RB_D], P[RB_D + 1], P[RB_D + 2]
     ka, kb, kc = P[RB_K], P[RB_K + 1], P[RB_K + 2]
-    D11 = d1 + 2.0 * ka * cq2 + 2.0 * kb * cq23 + 2.0 * kc * cq3
-    D12 = d2 + ka * cq2 + kb * cq23 + 2.0 * kc * cq3
-    D13 = d3 + kb * cq23 + kc * cq3
-    D22 = d2 + 2.0 * kc * cq3
-    D23 = d3 + kc * cq3
-    D33 = d3
-    # velocity-product vector h
-    sa = ka * sq2 + kb * sq23
-    sb = kb * sq23 + kc * sq3
-    sc = kc * sq3
-    h1 = -2.0 * sa * w1 * w2 - 2.0 * sb * w1 * w3 - sa * w2 * w2 - 2.0 * sb * w2 * w3 - sb * w3 * w3
-    h2 = sa * w1 * w1 - 2.0 * sc * w1 * w3 - 2.0 * sc * w2 * w3 - sc * w3 * w3
-    h3 = sb * w1 * w1 + 2.0 * sc * w1 * w2 + sc * w2 * w2
-    # gravity vector G
-    G3 = P[RB_G + 2] * co3
-    G2 = P[RB_G + 1] * co2 + G3
-    G1 = P[RB_G] * co1 + G2
+    D11, D12, D13, D22, D23, D33 = dynamics.mass_matrix_law(d1, d2, d3, ka, kb, kc, cq2, cq3, cq23)
+    h1, h2, h3 = dynamics.velocity_products_law(ka, kb, kc, sq2, sq3, sq23, w1, w2, w3)
+    G1, G2, G3 = dynamics.gravity_law(P[RB_G], P[RB_G + 1], P[RB_G + 2], co1, co2, co3)
     # environment (Eq. 24 or the fixed ground): tau_e = J_xy^T F_e enters with a minus sign
     if E[C_ACTIVE] != 0.0:
-        j11 = -(l1 * s1 + l2 * s2 + l3 * s3)
-        j12 = -(l2 * s2 + l3 * s3)
-        j13 = -l3 * s3
-        j21 = l1 * co1 + l2 * co2 + l3 * co3
-        j22 = l2 * co2 + l3 * co3
-        j23 = l3 * co3
-        tip_x = j21
-        tip_y = l1 * s1 + l2 * s2 + l3 * s3
+        j11, j12, j13, j21, j22, j23 = kinematics.tip_jacobian_law(
+            l1, l2, l3, s1, co1, s2, co2, s3, co3
+        )
+        tip_x, tip_y = kinematics.tip_position_law(l1, l2, l3, s1, co1, s2, co2, s3, co3)
         vx = j11 * w1 + j12 * w2 + j13 * w3
         vy = j21 * w1 + j22 * w2 + j23 * w3
         fx, fy = contact_law(E, kx, ky, bx, by, tip_x, tip_y, vx, vy, xe, xed)
         tau1 -= j11 * fx + j21 * fy
         tau2 -= j12 * fx + j22 * fy
         tau3 -= j13 * fx + j23 * fy
-    # joint accelerations: solve D qdd = tau - h - G with the symmetric 3x3 adjugate
-    b1 = tau1 - h1 - G1
-    b2 = tau2 - h2 - G2
-    b3 = tau3 - h3 - G3
-    A11 = D22 * D33 - D23 * D23
-    A12 = D13 * D23 - D12 * D33
-    A13 = D12 * D23 - D13 * D22
-    A22 = D11 * D33 - D13 * D13
-    A23 = D12 * D13 - D11 * D23
-    A33 = D11 * D22 - D12 * D12
-    inv_det = 1.0 / (D11 * A11 + D12 * A12 + D13 * A13)
-    return (
-        (A11 * b1 + A12 * b2 + A13 * b3) * inv_det,
-        (A12 * b1 + A22 * b2 + A23 * b3) * inv_det,
-        (A13 * b1 + A23 * b2 + A33 * b3) * inv_det,
+    # joint accelerations: D qdd = tau - h - G
+    return dynamics.solve_symmetric3(
+        D11, D12, D13, D22, D23, D33, tau1 - h1 - G1, tau2 - h2 - G2, tau3 - h3 - G3
     )
 
 
 @inline_kernel
 def _triangle(P, i, cos_theta, sin_theta):
     """Length L [m] and moment arm r [m/rad] of triangle cylinder i (0 boom, 1 arm)."""
-    sig = P[TRI_SIGMA + i]
-    two_ab = P[TRI_2AB + i]
-    # psi = sigma theta + phi, expanded so no further trigonometry is needed
-    cos_psi = cos_theta * P[TRI_COS_PHI + i] - sig * sin_theta * P[TRI_SIN_PHI + i]
-    sin_psi = sig * sin_theta * P[TRI_COS_PHI + i] + cos_theta * P[TRI_SIN_PHI + i]
-    length = math.sqrt(P[TRI_A2B2 + i] - two_ab * cos_psi)
-    return length, 0.5 * sig * two_ab * sin_psi / length
+    return linkage.triangle_law(
+        P[TRI_A2B2 + i], P[TRI_2AB + i], P[TRI_SIGMA + i], P[TRI_COS_PHI + i], P[TRI_SIN_PHI + i],
+        cos_theta, sin_theta,
+    )  # fmt: skip
 
 
 @inline_kernel
@@ -501,6 +444,24 @@ def cylinder_geometry(P, q, out_length, out_arm):
     out_length[0], out_arm[0] = _triangle(P, 0, co1, s1)
     out_length[1], out_arm[1] = _triangle(P, 1, co2 * co1 + s2 * s1, s2 * co1 - co2 * s1)
     out_length[2], out_arm[2] = bucket_length_and_arm(P, co3 * co2 + s3 * s2, s3 * co2 - co3 * s2)
+
+
+@kernel
+def moment_arm_derivative(P, q, out):
+    """dr/dtheta (3,) [m/rad^2] at joint angles ``q``: :func:`linkage.triangle_arm_rate` for the
+    triangles, :func:`linkage.fourbar_arm_rate` for the bucket."""
+    ph2 = q[0] + q[1]
+    s1, co1 = math.sin(q[0]), math.cos(q[0])
+    s2, co2 = math.sin(ph2), math.cos(ph2)
+    trig = ((co1, s1), (co2 * co1 + s2 * s1, s2 * co1 - co2 * s1))
+    for i in range(2):
+        ln, r = _triangle(P, i, trig[i][0], trig[i][1])
+        out[i] = linkage.triangle_arm_rate(P[TRI_A2B2 + i], ln, r)
+    out[2] = linkage.fourbar_arm_rate(
+        P[LINK_LENGTH + 1], P[FB_CRANK], P[FB_COS_PHIK], P[FB_SIN_PHIK], P[FB_ROCKER],
+        P[FB_ROCKER + 1], P[FB_BASE], P[FB_BASE + 1], P[FB_DIFF2], P[FB_LMN2], q[2],
+        linkage.FD_STEP,
+    )  # fmt: skip
 
 
 @inline_kernel

@@ -21,10 +21,11 @@ against pinocchio, MuJoCo, the kinetic and potential energies and the Christoffe
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from excavsim.model.kernel import inline_kernel
 from excavsim.model.kinematics import jacobian
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
@@ -38,21 +39,109 @@ def _joint_vector(value, name: str) -> np.ndarray:
     return a
 
 
-def _inertia_constants(machine: Machine) -> tuple[float, float, float, float, float, float]:
-    """``(d1, d2, d3, k_a, k_b, k_c)`` of docs/basis.md §2 [kg m^2]."""
+class RigidBodyConstants(NamedTuple):
+    """The shorthand of docs/basis.md §2 for a machine: what D, h and G are made of."""
+
+    d1: float  # [kg m^2], D's diagonal constants
+    d2: float
+    d3: float
+    k_a: float  # [kg m^2], the couplings of D and h
+    k_b: float
+    k_c: float
+    g1: float  # [N m], G_i = g_i cos(phi_i) + G_{i+1}
+    g2: float
+    g3: float
+
+
+def rigid_body_constants(machine: Machine) -> RigidBodyConstants:
+    """``d_i``, ``k_a, k_b, k_c`` and the gravity coefficients of docs/basis.md §2 (the one place
+    they are derived: plant_params packs these into the compiled core's P)."""
     l1, l2, _ = machine.link_length
     m1, m2, m3 = machine.link_mass
     c1, c2, c3 = machine.com_distance
     i1, i2, i3 = machine.link_inertia
-    d3 = i3 + m3 * c3**2
-    d2 = i2 + i3 + m2 * c2**2 + m3 * (l2**2 + c3**2)
-    d1 = i1 + i2 + i3 + m1 * c1**2 + m2 * (l1**2 + c2**2) + m3 * (l1**2 + l2**2 + c3**2)
-    k_a = l1 * (m2 * c2 + m3 * l2)
-    k_b = m3 * l1 * c3
-    k_c = m3 * l2 * c3
-    return d1, d2, d3, k_a, k_b, k_c
+    g = machine.gravity
+    return RigidBodyConstants(
+        d1=i1 + i2 + i3 + m1 * c1**2 + m2 * (l1**2 + c2**2) + m3 * (l1**2 + l2**2 + c3**2),
+        d2=i2 + i3 + m2 * c2**2 + m3 * (l2**2 + c3**2),
+        d3=i3 + m3 * c3**2,
+        k_a=l1 * (m2 * c2 + m3 * l2),
+        k_b=m3 * l1 * c3,
+        k_c=m3 * l2 * c3,
+        g1=g * (m1 * c1 + (m2 + m3) * l1),
+        g2=g * (m2 * c2 + m3 * l2),
+        g3=g * m3 * c3,
+    )
 
 
+# --------------------------------------------------------------------------- the laws, compiled
+# The terms of Eq. (3) as scalar kernels (excavsim.model.kernel), on the constants of
+# :func:`rigid_body_constants` and the cosines and sines of the relative angles theta2, theta3,
+# theta2 + theta3 (D, h) or of the absolute angles phi_i (G): the compiled plant and reference
+# model call them with the numbers packed in P, the numpy functions below with those of
+# rigid_body_constants. Written in pure arithmetic, so ``law.py_func`` also evaluates them on arrays.
+
+
+@inline_kernel
+def mass_matrix_law(d1, d2, d3, k_a, k_b, k_c, cos2, cos3, cos23):
+    """(D11, D12, D13, D22, D23, D33) of D(q) (docs/basis.md §2, the paper's D of Eq. 3) from
+    cos(theta2), cos(theta3), cos(theta2 + theta3)."""
+    return (
+        d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3,
+        d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3,
+        d3 + k_b * cos23 + k_c * cos3,
+        d2 + 2.0 * k_c * cos3,
+        d3 + k_c * cos3,
+        d3,
+    )
+
+
+@inline_kernel
+def velocity_products_law(k_a, k_b, k_c, sin2, sin3, sin23, w1, w2, w3):
+    """(h1, h2, h3) = C(q, qd) qd (docs/basis.md §2) from sin(theta2), sin(theta3),
+    sin(theta2 + theta3) and the joint rates ``w`` [rad/s]."""
+    s_a = k_a * sin2 + k_b * sin23
+    s_b = k_b * sin23 + k_c * sin3
+    s_c = k_c * sin3
+    h1 = (
+        -2.0 * s_a * w1 * w2
+        - 2.0 * s_b * w1 * w3
+        - s_a * w2 * w2
+        - 2.0 * s_b * w2 * w3
+        - s_b * w3 * w3
+    )
+    h2 = s_a * w1 * w1 - 2.0 * s_c * w1 * w3 - 2.0 * s_c * w2 * w3 - s_c * w3 * w3
+    h3 = s_b * w1 * w1 + 2.0 * s_c * w1 * w2 + s_c * w2 * w2
+    return h1, h2, h3
+
+
+@inline_kernel
+def gravity_law(g1, g2, g3, cos1, cos2, cos3):
+    """(G1, G2, G3) = dV/dq (docs/basis.md §2) from the cosines of the absolute link angles."""
+    G3 = g3 * cos3
+    G2 = g2 * cos2 + G3
+    G1 = g1 * cos1 + G2
+    return G1, G2, G3
+
+
+@inline_kernel
+def solve_symmetric3(D11, D12, D13, D22, D23, D33, b1, b2, b3):
+    """x of D x = b for a symmetric 3x3 D (its six distinct entries), by the adjugate."""
+    A11 = D22 * D33 - D23 * D23
+    A12 = D13 * D23 - D12 * D33
+    A13 = D12 * D23 - D13 * D22
+    A22 = D11 * D33 - D13 * D13
+    A23 = D12 * D13 - D11 * D23
+    A33 = D11 * D22 - D12 * D12
+    inv_det = 1.0 / (D11 * A11 + D12 * A12 + D13 * A13)
+    return (
+        (A11 * b1 + A12 * b2 + A13 * b3) * inv_det,
+        (A12 * b1 + A22 * b2 + A23 * b3) * inv_det,
+        (A13 * b1 + A23 * b2 + A33 * b3) * inv_det,
+    )
+
+
+# --------------------------------------------------------------------------- numpy functions
 def mass_matrix(machine: Machine, q) -> np.ndarray:
     """Joint-space inertia matrix D(q).
 
@@ -68,12 +157,15 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
     numpy.ndarray, shape (3, 3) or (N, 3, 3)
         D [kg m^2], symmetric positive definite; depends on theta2 and theta3 only.
     """
+    c = rigid_body_constants(machine)
     if np.ndim(q) == 2:
         q = np.asarray(q, dtype=float)
         if q.shape[1] != 3:
             raise ValueError(f"q: expected shape (3,) or (N, 3), got {q.shape}")
         cos2, cos3, cos23 = np.cos(q[:, 1]), np.cos(q[:, 2]), np.cos(q[:, 1] + q[:, 2])
-        d11, d12, d13, d22, d23, d33 = _mass_matrix_entries(machine, cos2, cos3, cos23)
+        d11, d12, d13, d22, d23, d33 = mass_matrix_law.py_func(
+            c.d1, c.d2, c.d3, c.k_a, c.k_b, c.k_c, cos2, cos3, cos23
+        )
         d = np.empty((len(q), 3, 3))
         d[:, 0, 0], d[:, 1, 1], d[:, 2, 2] = d11, d22, d33
         d[:, 0, 1] = d[:, 1, 0] = d12
@@ -82,22 +174,10 @@ def mass_matrix(machine: Machine, q) -> np.ndarray:
         return d
     q = _joint_vector(q, "q")
     cos2, cos3, cos23 = math.cos(q[1]), math.cos(q[2]), math.cos(q[1] + q[2])
-    d11, d12, d13, d22, d23, d33 = _mass_matrix_entries(machine, cos2, cos3, cos23)
-    return np.array([[d11, d12, d13], [d12, d22, d23], [d13, d23, d33]])
-
-
-def _mass_matrix_entries(machine: Machine, cos2, cos3, cos23):
-    """(D11, D12, D13, D22, D23, D33) from cos(theta2), cos(theta3), cos(theta2 + theta3); floats
-    or arrays of them. docs/basis.md §2 (the paper's D of Eq. (3))."""
-    d1, d2, d3, k_a, k_b, k_c = _inertia_constants(machine)
-    return (
-        d1 + 2.0 * k_a * cos2 + 2.0 * k_b * cos23 + 2.0 * k_c * cos3,
-        d2 + k_a * cos2 + k_b * cos23 + 2.0 * k_c * cos3,
-        d3 + k_b * cos23 + k_c * cos3,
-        d2 + 2.0 * k_c * cos3,
-        d3 + k_c * cos3,
-        d3,
+    d11, d12, d13, d22, d23, d33 = mass_matrix_law(
+        c.d1, c.d2, c.d3, c.k_a, c.k_b, c.k_c, cos2, cos3, cos23
     )
+    return np.array([[d11, d12, d13], [d12, d22, d23], [d13, d23, d33]])
 
 
 def coriolis(machine: Machine, q, qd) -> np.ndarray:
@@ -119,22 +199,9 @@ def coriolis(machine: Machine, q, qd) -> np.ndarray:
     """
     q = _joint_vector(q, "q")
     w1, w2, w3 = _joint_vector(qd, "qd")
-    _, _, _, k_a, k_b, k_c = _inertia_constants(machine)
+    c = rigid_body_constants(machine)
     sin2, sin3, sin23 = math.sin(q[1]), math.sin(q[2]), math.sin(q[1] + q[2])
-    s_a = k_a * sin2 + k_b * sin23
-    s_b = k_b * sin23 + k_c * sin3
-    s_c = k_c * sin3
-    # docs/basis.md §2
-    h1 = (
-        -2.0 * s_a * w1 * w2
-        - 2.0 * s_b * w1 * w3
-        - s_a * w2 * w2
-        - 2.0 * s_b * w2 * w3
-        - s_b * w3 * w3
-    )
-    h2 = s_a * w1 * w1 - 2.0 * s_c * w1 * w3 - 2.0 * s_c * w2 * w3 - s_c * w3 * w3
-    h3 = s_b * w1 * w1 + 2.0 * s_c * w1 * w2 + s_c * w2 * w2
-    return np.array([h1, h2, h3])
+    return np.array(velocity_products_law(c.k_a, c.k_b, c.k_c, sin2, sin3, sin23, w1, w2, w3))
 
 
 def gravity(machine: Machine, q) -> np.ndarray:
@@ -153,16 +220,9 @@ def gravity(machine: Machine, q) -> np.ndarray:
         G [N m]; the torques the joints must supply to hold ``q`` at rest.
     """
     q = _joint_vector(q, "q")
-    l1, l2, _ = machine.link_length
-    m1, m2, m3 = machine.link_mass
-    c1, c2, c3 = machine.com_distance
-    g = machine.gravity
+    c = rigid_body_constants(machine)
     cos_phi = np.cos(np.cumsum(q))
-    # docs/basis.md §2
-    g3 = g * m3 * c3 * cos_phi[2]
-    g2 = g * (m2 * c2 + m3 * l2) * cos_phi[1] + g3
-    g1 = g * (m1 * c1 + (m2 + m3) * l1) * cos_phi[0] + g2
-    return np.array([g1, g2, g3])
+    return np.array(gravity_law(c.g1, c.g2, c.g3, cos_phi[0], cos_phi[1], cos_phi[2]))
 
 
 def acceleration(machine: Machine, q, qd, tau, tip_force) -> np.ndarray:
@@ -190,7 +250,8 @@ def acceleration(machine: Machine, q, qd, tau, tip_force) -> np.ndarray:
         raise ValueError(f"tip_force: expected shape (2,), got {f_e.shape}")
     tau_e = jacobian(machine, q)[:2].T @ f_e  # Eq. (3): tau_e = J_xy^T F_e
     rhs = tau - tau_e - coriolis(machine, q, qd) - gravity(machine, q)
-    return np.linalg.solve(mass_matrix(machine, q), rhs)
+    d = mass_matrix(machine, q)
+    return np.array(solve_symmetric3(d[0, 0], d[0, 1], d[0, 2], d[1, 1], d[1, 2], d[2, 2], *rhs))
 
 
 def link_com_positions(machine: Machine, q) -> np.ndarray:

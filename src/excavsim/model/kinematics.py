@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.model.kernel import kernel
+from excavsim.model.kernel import inline_kernel, kernel
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
@@ -37,6 +37,11 @@ def _joint_vector(value, name: str) -> np.ndarray:
     if a.shape != (3,):
         raise ValueError(f"{name}: expected shape (3,), got {a.shape}")
     return a
+
+
+def _kernel_vector(value, name: str) -> np.ndarray:
+    """:func:`_joint_vector` as the kernels take it (C-contiguous float64)."""
+    return np.ascontiguousarray(_joint_vector(value, name))
 
 
 def _lengths(machine: Machine) -> np.ndarray:
@@ -64,13 +69,9 @@ def forward(machine: Machine, q) -> np.ndarray:
     numpy.ndarray, shape (3,)
         ``(x, y, gamma)``: tip position [m] (x forward, y up) and bucket angle gamma = phi3 [rad].
     """
-    q = _joint_vector(q, "q")
-    phi = _link_angles(q)
-    l = machine.link_length
-    # Eq. (2) (the paper's z is y here)
-    x = l @ np.cos(phi)
-    y = l @ np.sin(phi)
-    return np.array([x, y, phi[2]])
+    out = np.empty(3)
+    forward_into(_lengths(machine), _kernel_vector(q, "q"), out)  # Eq. (2), the paper's z is y
+    return out
 
 
 def forward_3d(machine: Machine, swing: float, q) -> np.ndarray:
@@ -177,13 +178,9 @@ def jacobian(machine: Machine, q) -> np.ndarray:
         ``J`` with ``(xdot, ydot, gammadot) = J @ qdot``; rows 1-2 [m/rad], row 3 [-]. Rows 1-2 are
         ``J_xy``, which maps a tip force to joint torques (``tau_e = J_xy.T @ F_e``).
     """
-    q = _joint_vector(q, "q")
-    phi = _link_angles(q)
-    l = machine.link_length
-    # docs/basis.md §3. Column j collects the links from j outwards: reverse cumulative sums.
-    ls = (l * np.sin(phi))[::-1].cumsum()[::-1]
-    lc = (l * np.cos(phi))[::-1].cumsum()[::-1]
-    return np.array([-ls, lc, np.ones(3)])
+    J = np.empty((3, 3))
+    jacobian_into(_lengths(machine), _kernel_vector(q, "q"), J)  # docs/basis.md §3
+    return J
 
 
 def jacobian_dot(machine: Machine, q, qd) -> np.ndarray:
@@ -204,25 +201,29 @@ def jacobian_dot(machine: Machine, q, qd) -> np.ndarray:
         ``dJ/dt``; rows 1-2 [m/(rad s)], row 3 zero. The tip acceleration is
         ``J @ qdd + jacobian_dot(q, qd) @ qd``.
     """
-    q = _joint_vector(q, "q")
-    qd = _joint_vector(qd, "qd")
-    phi = _link_angles(q)
-    phid = np.cumsum(qd)  # (phi1dot, phi2dot, phi3dot)
-    l = machine.link_length
-    # docs/basis.md §3: l_i s_i -> l_i c_i phidot_i and l_i c_i -> -l_i s_i phidot_i
-    lc = (l * np.cos(phi) * phid)[::-1].cumsum()[::-1]
-    ls = (l * np.sin(phi) * phid)[::-1].cumsum()[::-1]
-    return np.array([-lc, -ls, np.zeros(3)])
+    Jd = np.empty((3, 3))
+    jacobian_dot_into(_lengths(machine), _kernel_vector(q, "q"), _kernel_vector(qd, "qd"), Jd)
+    return Jd
 
 
 # --------------------------------------------------------------------------- the laws, compiled
-# The kinematic laws as kernels (excavsim.model.kernel) on the link lengths ``lengths`` (l1, l2,
-# l3) [m]: the compiled loop and the plant core call these; :func:`inverse` and
-# :func:`inverse_batch` above are these kernels too. :func:`forward`, :func:`jacobian` and
-# :func:`jacobian_dot` above keep their vector (numpy) form: evaluated by the kernels, the Python
-# reference and the controller's initial state would move by an ulp and the built-in metrics by
-# ~1e-11 relative, against the redesign's 1e-12 contract; tests/test_kinematics.py holds the two
-# forms equal (docs/architecture.md, "What is still written twice").
+# The kinematic laws as kernels (excavsim.model.kernel) on the link lengths (l1, l2, l3) [m]: the
+# compiled loop and the plant core call these, and the numpy functions above are these kernels.
+
+
+@inline_kernel
+def tip_position_law(l1, l2, l3, sin1, cos1, sin2, cos2, sin3, cos3):
+    """Eq. (2): the tip position (x, y) [m] from the sines and cosines of the link angles phi_i."""
+    return l1 * cos1 + l2 * cos2 + l3 * cos3, l1 * sin1 + l2 * sin2 + l3 * sin3
+
+
+@inline_kernel
+def tip_jacobian_law(l1, l2, l3, sin1, cos1, sin2, cos2, sin3, cos3):
+    """Rows 1-2 of the tip Jacobian, J_xy (docs/basis.md §3): (J11, J12, J13, J21, J22, J23)
+    [m/rad]; column j collects the links from j outwards (row 3 is ones)."""
+    s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
+    c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
+    return -(s1 + s2 + s3), -(s2 + s3), -s3, c1 + c2 + c3, c2 + c3, c3
 
 
 @kernel
@@ -237,24 +238,18 @@ def link_sines(q):
 @kernel
 def forward_from(lengths, q, sin1, cos1, sin2, cos2, sin3, cos3, out):
     """Eq. (2): the tip pose (x, y, gamma) into ``out`` (3,), from :func:`link_sines`."""
-    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
-    out[0] = l1 * cos1 + l2 * cos2 + l3 * cos3
-    out[1] = l1 * sin1 + l2 * sin2 + l3 * sin3
+    out[0], out[1] = tip_position_law(
+        lengths[0], lengths[1], lengths[2], sin1, cos1, sin2, cos2, sin3, cos3
+    )
     out[2] = q[0] + q[1] + q[2]
 
 
 @kernel
 def jacobian_from(lengths, sin1, cos1, sin2, cos2, sin3, cos3, J):
     """The tip Jacobian d(x, y, gamma)/d(theta) into ``J`` (3, 3), from :func:`link_sines`."""
-    l1, l2, l3 = lengths[0], lengths[1], lengths[2]
-    s1, s2, s3 = l1 * sin1, l2 * sin2, l3 * sin3
-    c1, c2, c3 = l1 * cos1, l2 * cos2, l3 * cos3
-    J[0, 0] = -(s1 + s2 + s3)
-    J[0, 1] = -(s2 + s3)
-    J[0, 2] = -s3
-    J[1, 0] = c1 + c2 + c3
-    J[1, 1] = c2 + c3
-    J[1, 2] = c3
+    J[0, 0], J[0, 1], J[0, 2], J[1, 0], J[1, 1], J[1, 2] = tip_jacobian_law(
+        lengths[0], lengths[1], lengths[2], sin1, cos1, sin2, cos2, sin3, cos3
+    )
     J[2, 0] = 1.0
     J[2, 1] = 1.0
     J[2, 2] = 1.0
@@ -321,9 +316,10 @@ def tip_state(lengths, x):
     s1, s2, s3 = math.sin(ph1), math.sin(ph2), math.sin(ph3)
     c1, c2, c3 = math.cos(ph1), math.cos(ph2), math.cos(ph3)
     w1, w12, w123 = x[3], x[3] + x[4], x[3] + x[4] + x[5]
+    tip_x, tip_y = tip_position_law(l1, l2, l3, s1, c1, s2, c2, s3, c3)
     return (
-        l1 * c1 + l2 * c2 + l3 * c3,
-        l1 * s1 + l2 * s2 + l3 * s3,
+        tip_x,
+        tip_y,
         ph3,
         -(l1 * s1 * w1 + l2 * s2 * w12 + l3 * s3 * w123),
         l1 * c1 * w1 + l2 * c2 * w12 + l3 * c3 * w123,

@@ -20,11 +20,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from excavsim.model.joints import JOINTS
+from excavsim.model.kernel import inline_kernel, kernel
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
     from excavsim.model.machine import Machine
 
-_FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
+FD_STEP = 1e-6  # [rad] central-difference step for the bucket's dr/dtheta
 
 #: The Machine fields the linkages read (tests/test_linkage.py checks no other field changes a
 #: cylinder length): what is derived from the geometry alone can be cached on these.
@@ -50,15 +51,178 @@ def geometry_key(machine: Machine) -> tuple[bytes, ...]:
     return tuple(np.asarray(getattr(machine, f), dtype=float).tobytes() for f in GEOMETRY_FIELDS)
 
 
-def _triangle(machine: Machine, i: int, theta: float) -> tuple[float, float, float]:
-    """Length L [m], moment arm r [m/rad] and dr/dtheta [m/rad^2] of triangle cylinder i (0, 1)."""
-    a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
-    sigma = machine.triangle_direction[i]
-    psi = sigma * theta + machine.triangle_pin_angle[i]
-    length = math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(psi))
-    r = sigma * a * b * math.sin(psi) / length
-    r_prime = (a * b * math.cos(psi) - r * r) / length
-    return length, r, r_prime
+# --------------------------------------------------------------------------- the laws, compiled
+# The triangle law and the four-bar closure as scalar kernels (excavsim.model.kernel): the
+# compiled plant and controller call them with the numbers packed in P, the numpy functions of
+# this module with those of :func:`triangle_constants` and :func:`fourbar_constants` (the one
+# place they are derived; plant_params packs the same values into P).
+
+
+@inline_kernel
+def triangle_law(a2_plus_b2, two_ab, sigma, cos_phi, sin_phi, cos_theta, sin_theta):
+    """Length L [m] and moment arm r = dL/dtheta [m/rad] of a triangle cylinder.
+
+    ``L = sqrt(a^2 + b^2 - 2ab cos(psi))``, ``psi = sigma theta + phi`` expanded from the cosine
+    and sine of theta and of phi, so no further trigonometry is needed.
+    """
+    cos_psi = cos_theta * cos_phi - sigma * sin_theta * sin_phi
+    sin_psi = sigma * sin_theta * cos_phi + cos_theta * sin_phi
+    length = math.sqrt(a2_plus_b2 - two_ab * cos_psi)
+    return length, 0.5 * sigma * two_ab * sin_psi / length
+
+
+@inline_kernel
+def triangle_arm_rate(a2_plus_b2, length, arm):
+    """dr/dtheta [m/rad^2] of a triangle cylinder of length ``length`` and moment arm ``arm``:
+    ``(a b cos(psi) - r^2) / L`` with ``a b cos(psi) = (a^2 + b^2 - L^2) / 2``."""
+    return (0.5 * (a2_plus_b2 - length * length) - arm * arm) / length
+
+
+@inline_kernel
+def fourbar_closure(
+    l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, length_difference2, rocker_length2,
+    cos_t3, sin_t3,
+):  # fmt: skip
+    """Points K, M and N of the bucket four-bar in the arm frame [m]: (ku, kv, mu, mv, nu, nv).
+
+    ``l2`` the arm length (J3 = (l2, 0)), ``crank``, ``cos_crank``, ``sin_crank`` l_K and phi_K,
+    ``rocker_u, rocker_v`` M - J3, ``length_difference2`` l_MN^2 - l_KN^2, ``rocker_length2``
+    l_MN^2, then cos and sin of theta3. N is the intersection of the circles |N-K| = l_KN and
+    |N-M| = l_MN on the side of larger v; NaN where the circles do not meet.
+    """
+    # K = J3 + l_K (cos(theta3 + phi_K), sin(theta3 + phi_K))
+    ku = l2 + crank * (cos_t3 * cos_crank - sin_t3 * sin_crank)
+    kv = crank * (sin_t3 * cos_crank + cos_t3 * sin_crank)
+    mu = l2 + rocker_u
+    mv = rocker_v
+    du = ku - mu
+    dv = kv - mv
+    d = math.sqrt(du * du + dv * dv)
+    # unit vector M -> K (one division instead of six)
+    eu = du / d
+    ev = dv / d
+    along = 0.5 * (length_difference2 / d + d)
+    h = math.sqrt(rocker_length2 - along * along)
+    bu = mu + along * eu
+    bv = mv + along * ev
+    if eu >= 0.0:
+        nu, nv = bu - h * ev, bv + h * eu
+    else:
+        nu, nv = bu + h * ev, bv - h * eu
+    return ku, kv, mu, mv, nu, nv
+
+
+@inline_kernel
+def fourbar_law(
+    l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, base_u, base_v, length_difference2,
+    rocker_length2, cos_t3, sin_t3,
+):  # fmt: skip
+    """Bucket cylinder length L3 [m] and moment arm r3 = dL3/dtheta3 [m/rad] (docs/basis.md §1.7).
+
+    The four-bar numbers as :func:`fourbar_closure` takes them and the cylinder base C
+    (``base_u, base_v``); NaN where the four-bar cannot close.
+    """
+    ku, kv, mu, mv, nu, nv = fourbar_closure(
+        l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, length_difference2, rocker_length2,
+        cos_t3, sin_t3,
+    )  # fmt: skip
+    cu = nu - base_u
+    cv = nv - base_v
+    length = math.sqrt(cu * cu + cv * cv)
+    # dK/dtheta3 = z x (K - J3); rigid link and rocker: (N-K).(dN - dK) = 0 and (N-M).dN = 0,
+    # solved by Cramer's rule
+    kdu = -kv
+    kdv = ku - l2
+    a11 = nu - ku
+    a12 = nv - kv
+    a21 = nu - mu
+    a22 = nv - mv
+    rhs1 = (a11 * kdu + a12 * kdv) / (a11 * a22 - a12 * a21)
+    return length, (cu * rhs1 * a22 - cv * rhs1 * a21) / length
+
+
+@inline_kernel
+def fourbar_arm_rate(
+    l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, base_u, base_v, length_difference2,
+    rocker_length2, theta3, step,
+):  # fmt: skip
+    """dr3/dtheta3 [m/rad^2] of the bucket cylinder: a central difference of :func:`fourbar_law`
+    with ``step`` [rad] about ``theta3``."""
+    _, r_plus = fourbar_law(
+        l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, base_u, base_v, length_difference2,
+        rocker_length2, math.cos(theta3 + step), math.sin(theta3 + step),
+    )  # fmt: skip
+    _, r_minus = fourbar_law(
+        l2, crank, cos_crank, sin_crank, rocker_u, rocker_v, base_u, base_v, length_difference2,
+        rocker_length2, math.cos(theta3 - step), math.sin(theta3 - step),
+    )  # fmt: skip
+    return (r_plus - r_minus) / (2.0 * step)
+
+
+@kernel
+def _length_rows(triangle, fourbar, q, out):
+    """Cylinder lengths (N, 3) of the joint angles ``q`` (N, 3) into ``out``."""
+    f = fourbar
+    for k in range(q.shape[0]):
+        for i in range(2):
+            out[k, i], _ = triangle_law(
+                triangle[i, 0], triangle[i, 1], triangle[i, 2], triangle[i, 3], triangle[i, 4],
+                math.cos(q[k, i]), math.sin(q[k, i]),
+            )  # fmt: skip
+        out[k, 2], _ = fourbar_law(
+            f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8], f[9],
+            math.cos(q[k, 2]), math.sin(q[k, 2]),
+        )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- derived constants
+def triangle_constants(machine: Machine) -> np.ndarray:
+    """The triangle laws' numbers, shape (2, 5): per triangle (boom, arm) a^2 + b^2 [m^2], 2ab
+    [m^2], sigma [-], cos phi and sin phi [-] (what :func:`triangle_law` takes)."""
+    a, b = np.asarray(machine.triangle_pin_a), np.asarray(machine.triangle_pin_b)
+    return np.ascontiguousarray(
+        np.column_stack(
+            [
+                a * a + b * b,
+                2.0 * a * b,
+                machine.triangle_direction,
+                np.cos(machine.triangle_pin_angle),
+                np.sin(machine.triangle_pin_angle),
+            ]
+        ),
+        dtype=float,
+    )
+
+
+def fourbar_constants(machine: Machine) -> np.ndarray:
+    """The four-bar's numbers, shape (10,), as :func:`fourbar_law` takes them: l2, l_K, cos phi_K,
+    sin phi_K, M - J3 (u, v), C (u, v), l_MN^2 - l_KN^2, l_MN^2."""
+    return np.array(
+        [
+            machine.link_length[1],
+            machine.fourbar_crank_length,
+            math.cos(machine.fourbar_crank_angle),
+            math.sin(machine.fourbar_crank_angle),
+            machine.fourbar_rocker_pivot[0],
+            machine.fourbar_rocker_pivot[1],
+            machine.fourbar_base[0],
+            machine.fourbar_base[1],
+            machine.fourbar_rocker_length**2 - machine.fourbar_link_length**2,
+            machine.fourbar_rocker_length**2,
+        ],
+        dtype=float,
+    )
+
+
+# --------------------------------------------------------------------------- numpy functions
+def _cannot_close(theta3: float) -> ValueError:
+    return ValueError(f"bucket four-bar cannot close at theta3 = {math.degrees(theta3):.2f} deg")
+
+
+def _triangle(machine: Machine, i: int, theta: float) -> tuple[float, float]:
+    """Length L [m] and moment arm r [m/rad] of triangle cylinder i (0, 1)."""
+    t = triangle_constants(machine)[i]
+    return triangle_law(t[0], t[1], t[2], t[3], t[4], math.cos(theta), math.sin(theta))
 
 
 def fourbar_points(machine: Machine, theta3: float) -> dict[str, np.ndarray]:
@@ -68,37 +232,27 @@ def fourbar_points(machine: Machine, theta3: float) -> dict[str, np.ndarray]:
     |N-K| = l_KN and |N-M| = l_MN on the side away from the arm (larger v). Raises ``ValueError``
     when the four-bar cannot close at ``theta3``.
     """
-    l2 = machine.link_length[1]
-    j3 = np.array([l2, 0.0])
-    ang = theta3 + machine.fourbar_crank_angle
-    k = j3 + machine.fourbar_crank_length * np.array([math.cos(ang), math.sin(ang)])
-    m = j3 + machine.fourbar_rocker_pivot
-    d_vec = k - m
-    d = math.hypot(d_vec[0], d_vec[1])
-    r_mn, r_kn = machine.fourbar_rocker_length, machine.fourbar_link_length
-    along = (r_mn**2 - r_kn**2 + d**2) / (2.0 * d)
-    h2 = r_mn**2 - along**2
-    if not h2 >= 0.0:
-        raise ValueError(f"bucket four-bar cannot close at theta3 = {math.degrees(theta3):.2f} deg")
-    h = math.sqrt(h2)
-    base = m + along * d_vec / d
-    perp = np.array([-d_vec[1], d_vec[0]]) / d
-    n1, n2 = base + h * perp, base - h * perp
-    n = n1 if n1[1] >= n2[1] else n2
-    return {"J3": j3, "K": k, "M": m, "N": n, "C": np.asarray(machine.fourbar_base, dtype=float)}
+    f = fourbar_constants(machine)
+    ku, kv, mu, mv, nu, nv = fourbar_closure(
+        f[0], f[1], f[2], f[3], f[4], f[5], f[8], f[9], math.cos(theta3), math.sin(theta3)
+    )
+    if not (math.isfinite(nu) and math.isfinite(nv)):
+        raise _cannot_close(theta3)
+    return {
+        "J3": np.array([f[0], 0.0]),
+        "K": np.array([ku, kv]),
+        "M": np.array([mu, mv]),
+        "N": np.array([nu, nv]),
+        "C": np.asarray(machine.fourbar_base, dtype=float),
+    }
 
 
 def _bucket(machine: Machine, theta3: float) -> tuple[float, float]:
     """Length L3 [m] and moment arm r3 = dL3/dtheta3 [m/rad] of the bucket cylinder."""
-    pts = fourbar_points(machine, theta3)
-    k, m, n, c, j3 = pts["K"], pts["M"], pts["N"], pts["C"], pts["J3"]
-    nc = n - c
-    length = math.hypot(nc[0], nc[1])
-    k_rate = np.array([-(k - j3)[1], (k - j3)[0]])  # dK/dtheta3 = z x (K - J3)
-    # Rigid link and rocker: (N-K).(dN - dK) = 0 and (N-M).dN = 0.
-    a = np.array([n - k, n - m])
-    n_rate = np.linalg.solve(a, np.array([(n - k) @ k_rate, 0.0]))
-    return length, float(nc @ n_rate) / length
+    length, arm = fourbar_law(*fourbar_constants(machine), math.cos(theta3), math.sin(theta3))
+    if not math.isfinite(length):
+        raise _cannot_close(theta3)
+    return length, arm
 
 
 def cylinder_length(machine: Machine, q: np.ndarray) -> np.ndarray:
@@ -125,9 +279,15 @@ def moment_arm_derivative(machine: Machine, q: np.ndarray) -> np.ndarray:
 
     Analytic for the triangles; a central difference (step 1e-6 rad) for the bucket.
     """
-    h = _FD_STEP
-    bucket = (_bucket(machine, q[2] + h)[1] - _bucket(machine, q[2] - h)[1]) / (2.0 * h)
-    return np.array([_triangle(machine, 0, q[0])[2], _triangle(machine, 1, q[1])[2], bucket])
+    t = triangle_constants(machine)
+    out = np.empty(3)
+    for i in range(2):
+        length, arm = _triangle(machine, i, q[i])
+        out[i] = triangle_arm_rate(t[i, 0], length, arm)
+    out[2] = fourbar_arm_rate(*fourbar_constants(machine), float(q[2]), FD_STEP)
+    if not math.isfinite(out[2]):
+        raise _cannot_close(float(q[2]))
+    return out
 
 
 def triangle_angle(machine: Machine, i: int, stroke: float, clamp: bool = False) -> float:
@@ -195,30 +355,10 @@ def joint_angle(machine: Machine, x_p: np.ndarray) -> np.ndarray:
 def cylinder_lengths(machine: Machine, q: np.ndarray) -> np.ndarray:
     """Vectorised :func:`cylinder_length`: ``q`` (N, 3) joint angles [rad] -> (N, 3) lengths [m].
 
-    The same formulas over arrays (for validation over dense grids of poses); NaN where the bucket
-    four-bar cannot close. ``tests/test_linkage.py`` holds it equal to the scalar functions.
+    The same laws row by row (for validation over dense grids of poses); NaN where the bucket
+    four-bar cannot close.
     """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
+    q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, dtype=float)))
     out = np.empty(q.shape)
-    for i in range(2):
-        a, b = machine.triangle_pin_a[i], machine.triangle_pin_b[i]
-        psi = machine.triangle_direction[i] * q[:, i] + machine.triangle_pin_angle[i]
-        out[:, i] = np.sqrt(a * a + b * b - 2.0 * a * b * np.cos(psi))
-    l2 = machine.link_length[1]
-    ang = q[:, 2] + machine.fourbar_crank_angle
-    ku = l2 + machine.fourbar_crank_length * np.cos(ang)
-    kv = machine.fourbar_crank_length * np.sin(ang)
-    mu = l2 + machine.fourbar_rocker_pivot[0]
-    mv = machine.fourbar_rocker_pivot[1]
-    du, dv = ku - mu, kv - mv
-    d = np.hypot(du, dv)
-    r_mn, r_kn = machine.fourbar_rocker_length, machine.fourbar_link_length
-    along = (r_mn**2 - r_kn**2 + d**2) / (2.0 * d)
-    with np.errstate(invalid="ignore"):
-        h = np.sqrt(r_mn**2 - along**2)  # NaN where the circles do not meet
-    eu, ev = du / d, dv / d
-    side = np.where(eu >= 0.0, 1.0, -1.0)  # N on the side of larger v
-    nu = mu + along * eu - side * h * ev
-    nv = mv + along * ev + side * h * eu
-    out[:, 2] = np.hypot(nu - machine.fourbar_base[0], nv - machine.fourbar_base[1])
+    _length_rows(triangle_constants(machine), fourbar_constants(machine), q, out)
     return out

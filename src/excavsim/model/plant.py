@@ -17,10 +17,11 @@ Strokes and stroke rates are algebraic (rigid links): x_p = L(theta) - L_min, xd
 The equations: rigid-body dynamics (Eq. 3), cylinder force (Eq. 9), two-chamber continuity (Eq. 7
 in two-chamber form), critical-centre valve, spool (Eqs. 5, 10), contact (Eq. 24).
 
-Two implementations of the same derivative: :func:`derivative` composes the readable model
-modules (kinematics, dynamics, linkage, hydraulics); :mod:`excavsim.model.compiled_plant` is the scalar numba
-twin used for speed. Both are integrated by fixed-step RK4 with the valve command held over each
-control period (``control_period = n_sub * plant_step``).
+Two compositions of the same laws: :func:`derivative` composes the readable model modules'
+numpy functions (kinematics, dynamics, linkage, hydraulics) and takes contact models written in
+Python; :mod:`excavsim.model.compiled_plant` composes the same law kernels in scalar numba code,
+for speed. Both are integrated by fixed-step RK4 with the valve command held over each control
+period (``control_period = n_sub * plant_step``).
 """
 
 from __future__ import annotations

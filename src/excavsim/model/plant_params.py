@@ -15,11 +15,11 @@ triangles, the four-bar's squared lengths and 1/v_s; and the end-stop angles of 
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from excavsim.model import dynamics, linkage
 from excavsim.model.layout import Field, Layout
 
 if TYPE_CHECKING:  # a type only: the machine module imports the model
@@ -107,11 +107,9 @@ def plant_values(
     """Every field of :data:`PLANT_PARAMS` for a machine (and its end-stop angles), by name."""
     f = machine
     low, high, low_is_zero = end_stops
-    l1, l2, _ = f.link_length
-    m1, m2, m3 = f.link_mass
-    c1, c2, c3 = f.com_distance
-    i1, i2, i3 = f.link_inertia
-    a, b = np.asarray(f.triangle_pin_a), np.asarray(f.triangle_pin_b)
+    rb = dynamics.rigid_body_constants(machine)
+    tri = linkage.triangle_constants(machine)
+    fb = linkage.fourbar_constants(machine)
     return {
         "gravity": f.gravity,
         "link_length": f.link_length,
@@ -141,33 +139,25 @@ def plant_values(
         "triangle_pin_a": f.triangle_pin_a,
         "triangle_pin_b": f.triangle_pin_b,
         "triangle_direction": f.triangle_direction,
-        "triangle_cos_pin_angle": np.cos(f.triangle_pin_angle),
-        "triangle_sin_pin_angle": np.sin(f.triangle_pin_angle),
+        "triangle_cos_pin_angle": tri[:, 3],
+        "triangle_sin_pin_angle": tri[:, 4],
         "fourbar_base": f.fourbar_base,
         "fourbar_rocker_pivot": f.fourbar_rocker_pivot,
         "fourbar_crank_length": f.fourbar_crank_length,
-        "fourbar_cos_crank_angle": math.cos(f.fourbar_crank_angle),
-        "fourbar_sin_crank_angle": math.sin(f.fourbar_crank_angle),
+        "fourbar_cos_crank_angle": fb[2],
+        "fourbar_sin_crank_angle": fb[3],
         "fourbar_link_length": f.fourbar_link_length,
         "fourbar_rocker_length": f.fourbar_rocker_length,
         "end_stop_low": low,
         "end_stop_high": high,
         "end_stop_low_is_zero": low_is_zero,
-        "inertia_diagonal": (
-            i1 + i2 + i3 + m1 * c1**2 + m2 * (l1**2 + c2**2) + m3 * (l1**2 + l2**2 + c3**2),
-            i2 + i3 + m2 * c2**2 + m3 * (l2**2 + c3**2),
-            i3 + m3 * c3**2,
-        ),
-        "inertia_coupling": (l1 * (m2 * c2 + m3 * l2), m3 * l1 * c3, m3 * l2 * c3),
-        "gravity_coefficient": (
-            f.gravity * (m1 * c1 + (m2 + m3) * l1),
-            f.gravity * (m2 * c2 + m3 * l2),
-            f.gravity * m3 * c3,
-        ),
-        "triangle_a2_plus_b2": a * a + b * b,
-        "triangle_2ab": 2.0 * a * b,
-        "fourbar_length_difference2": f.fourbar_rocker_length**2 - f.fourbar_link_length**2,
-        "fourbar_rocker_length2": f.fourbar_rocker_length**2,
+        "inertia_diagonal": (rb.d1, rb.d2, rb.d3),
+        "inertia_coupling": (rb.k_a, rb.k_b, rb.k_c),
+        "gravity_coefficient": (rb.g1, rb.g2, rb.g3),
+        "triangle_a2_plus_b2": tri[:, 0],
+        "triangle_2ab": tri[:, 1],
+        "fourbar_length_difference2": fb[8],
+        "fourbar_rocker_length2": fb[9],
         "inverse_friction_velocity": 1.0 / np.asarray(f.friction_velocity),
         "meter_out_ratio": f.meter_out_ratio,
     }
