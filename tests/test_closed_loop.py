@@ -19,8 +19,16 @@ def _short(name: str, duration: float, **changes):
         s = s.with_value("path.end_time", duration)
     s = s.with_value("timing.duration", duration)
     for key, value in changes.items():
-        s = s.with_value(key.replace("__", "."), value)
+        if isinstance(value, SI):  # a value the file may not have: set in SI
+            s = s.replace(**{key: value.value})
+        else:
+            s = s.with_value(key.replace("__", "."), value)
     return s
+
+
+class SI:
+    def __init__(self, value):
+        self.value = value
 
 
 CASES = {
@@ -54,6 +62,23 @@ CASES = {
     ),
     "paper-next-tick": ("paper-levelling", {"controller__reference_timing": "next-tick"}),
     "hydraulic-next-tick": ("hydraulic-levelling", {"controller__reference_timing": "next-tick"}),
+    "paper-force-loop": ("realistic-levelling", {"controller__force_feedback__enabled": True}),
+    "paper-force-loop-estimate": (
+        "realistic-levelling",
+        {
+            "controller__force_feedback__enabled": True,
+            "force_sensor__kind": "pressure-estimate",
+            "force_sensor__friction_model": False,
+        },
+    ),
+    "hydraulic-noisy-filtered-sensor": (
+        "hydraulic-levelling",
+        {
+            "force_sensor__noise": SI(np.array([20.0, 20.0])),
+            "force_sensor__cutoff": SI(60.0),
+            "force_sensor__seed": SI(11),
+        },
+    ),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
 }

@@ -201,6 +201,19 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
             "after_motion": _force_block(t, force, desired, _clip(windows.after_motion, t)),
         }
     out["judged_force"] = "model" if arch == "paper" else "machine"
+    fw = _clip(windows.force, t)
+    if "sensed_force_x" in result.names() and fw is not None:
+        # the force sensor's (or the pressure estimate's) own error against the true force
+        sensed = np.column_stack([result["sensed_force_x"], result["sensed_force_y"]])
+        machine = forces["machine"]
+        keep = (t >= fw[0]) & (t <= fw[1])
+        if np.all(np.isfinite(sensed[keep])):
+            error = sensed - machine
+            out["force_sensing_error"] = {
+                "window_s": list(fw),
+                "mean_error_N": [float(metrics.mean(t, error[:, a], fw)) for a in (0, 1)],
+                "rms_error_N": [float(metrics.rms(t, error[:, a], fw)) for a in (0, 1)],
+            }
     return out
 
 

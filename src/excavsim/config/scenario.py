@@ -62,6 +62,7 @@ import numpy as np
 
 from excavsim.analysis.scoring import Windows, default_windows
 from excavsim.control.cascade import Architecture, ReferenceTiming
+from excavsim.control.force_sensing import ForceSensorKind, ForceSensorParams
 from excavsim.control.trajectory import LinePath, PolylinePath
 from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
 from excavsim.files.units import UNITS
@@ -302,6 +303,19 @@ class TdeFeedforwardSpec:
     inertia_estimate_scale: float
 
 
+@dataclass(frozen=True, eq=False)
+class ForceFeedbackSpec:
+    """The outer loop on the machine's measured force (paper architecture,
+    :mod:`excavsim.control.force_feedback`): ``integral_gain`` (2,) k_F [1/s]."""
+
+    enabled: bool = False
+    integral_gain: np.ndarray | None = None  # None: designed from the model at the run's setup
+
+    def __post_init__(self) -> None:
+        if self.integral_gain is not None:
+            _set_arrays(self, {"integral_gain": (2,)})
+
+
 @dataclass(frozen=True)
 class ControllerSpec:
     """The integrated controller of Fig. 3 (docs/basis.md §4)."""
@@ -313,6 +327,7 @@ class ControllerSpec:
     contour: ContourSpec
     tde_feedforward: TdeFeedforwardSpec
     reference_timing: ReferenceTiming = ReferenceTiming.ALIGNED
+    force_feedback: ForceFeedbackSpec = field(default_factory=ForceFeedbackSpec)
 
 
 # ------------------------------------------------------------------------------------ the schema
@@ -748,6 +763,73 @@ SCHEMA: tuple[KeySpec, ...] = (
         _P,
         "Mode A: the feed-forward uses D̃ = scale·diag D(θ0)",
     ),
+    KeySpec(
+        "controller.force_feedback.enabled",
+        "controller.force_feedback.enabled",
+        "bool",
+        meaning="Mode B: the outer loop on the machine's measured force, which corrects the "
+        "model's F_d (docs/parts/controllers.md); the section may be left out (off)",
+    ),
+    _q(
+        "controller.force_feedback.integral_gain",
+        "controller.force_feedback.integral_gain",
+        "per_second",
+        _N,
+        "k_F of Δ_(k+1) = Δ_k + k_F δ (F_d − F_m,k), the correction limited to ±|F_d|. "
+        "Left out: designed from the model for 10 dB and 60° at the run's setup",
+        shape=(2,),
+        elements=_XY,
+        optional=True,
+    ),
+    KeySpec(
+        "force_sensor.kind",
+        "force_sensor.kind",
+        "choice",
+        choices=ForceSensorKind,
+        optional=True,
+        default=ForceSensorKind.TIP_SENSOR,
+        meaning="the controller's contact force: a force sensor at the tip, or estimated from the "
+        "chamber pressures and the arm's model (docs/parts/controllers.md); the section may be "
+        "left out (an ideal tip sensor)",
+    ),
+    _q(
+        "force_sensor.noise",
+        "force_sensor.noise",
+        "force",
+        _N,
+        "standard deviation of the sensor's white noise per axis, one draw per tick",
+        shape=(2,),
+        elements=_XY,
+        optional=True,
+        default=np.zeros(2),
+    ),
+    _q(
+        "force_sensor.cutoff",
+        "force_sensor.cutoff",
+        "angular_frequency",
+        _N,
+        "cut-off of the first-order low-pass on the reading; 0: no filter",
+        optional=True,
+        default=0.0,
+    ),
+    _q(
+        "force_sensor.seed",
+        "force_sensor.seed",
+        "dimensionless",
+        _N,
+        "seed of the noise (an integer); the same seed gives the same run",
+        optional=True,
+        default=0.0,
+    ),
+    KeySpec(
+        "force_sensor.friction_model",
+        "force_sensor.friction_model",
+        "bool",
+        optional=True,
+        default=True,
+        meaning="the pressure estimate subtracts the friction model of Eq. 9 (false: it does not "
+        "know the friction)",
+    ),
     _q(
         "scoring.tracking",
         "scoring.tracking",
@@ -848,6 +930,7 @@ class Scenario:
     desired_force: np.ndarray
     controller: ControllerSpec
     scoring: Windows | None
+    force_sensor: ForceSensorParams = field(default_factory=ForceSensorParams)
     sources: Mapping[str, str] = field(default_factory=dict, repr=False)
     _file: _File | None = field(default=None, repr=False)
     _source_text: str | None = field(default=None, repr=False)  # None: render on first use
@@ -1084,6 +1167,7 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
     else:
         desired = np.zeros(2)
     controller = _read_controller(r, data)
+    force_sensor = _read_force_sensor(r, data)
     scoring = _read_scoring(r, data, path, timing)
     if path.kind is not PathKind.STROKE_STEP:
         _check_reach(r, machine, path, environment, desired)
@@ -1098,6 +1182,7 @@ def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
         desired_force=desired,
         controller=controller,
         scoring=scoring,
+        force_sensor=force_sensor,
         sources=r.sources,
     )
 
@@ -1165,12 +1250,23 @@ def _read_part(r: Reader, data: Mapping, where: str, cls: type) -> Any:
     for child in _children(where):
         key = f"{where}.{child}"
         if key in KEYS:
-            field_path = KEYS[key].field
+            spec = KEYS[key]
+            if spec.optional and spec.default is None and child not in table:
+                continue  # left out, no default: the class's own (e.g. None: derived later)
+            field_path = spec.field
             assert field_path is not None
             values[field_path.rsplit(".", 1)[-1]] = _get(r, table, key)
+        elif child not in table and _has_default(cls, child):
+            continue  # an optional section the file leaves out: the class's default
         else:
             values[child] = _read_part(r, table, key, _field_types(cls)[child])
     return cls(**values)
+
+
+def _has_default(cls: type, name: str) -> bool:
+    """True when the dataclass ``cls`` gives its field ``name`` a default."""
+    f = {f.name: f for f in dataclasses.fields(cls)}[name]
+    return f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
 
 
 @functools.cache
@@ -1502,6 +1598,18 @@ def _read_controller(r: Reader, data: Mapping) -> ControllerSpec:
     """``[controller]`` and its sections, every key read as SCHEMA gives it."""
     controller: ControllerSpec = _read_part(r, data, "controller", ControllerSpec)
     return controller
+
+
+def _read_force_sensor(r: Reader, data: Mapping) -> ForceSensorParams:
+    """``[force_sensor]``, or the ideal tip sensor when the file has none."""
+    if "force_sensor" not in data:
+        return ForceSensorParams()
+    sensor: ForceSensorParams = _read_part(r, data, "force_sensor", ForceSensorParams)
+    seed = sensor.seed
+    if not (float(seed).is_integer() and 0 <= seed < 2**63):
+        raise r.fail("force_sensor.seed", f"must be a whole number in [0, 2^63), got {seed!r}")
+    nx, ny = (float(v) for v in np.asarray(sensor.noise, dtype=float))
+    return dataclasses.replace(sensor, seed=int(seed), noise=(nx, ny))
 
 
 # ----------------------------------------------------------------- scoring windows
@@ -1859,9 +1967,16 @@ def _plain(value: Any) -> Any:
     return value
 
 
-#: The keys with_value may add when the file leaves them out: the optional plain values (texts,
-#: choices, switches; a quantity needs its unit, so it must be in the file).
-_ADDABLE = {s.key for s in SCHEMA if s.optional and s.form in ("text", "choice", "bool")}
+#: The sections a file may leave out (their defaults are the dataclasses' own).
+_OPTIONAL_TABLES = ("controller.force_feedback", "force_sensor")
+#: The keys with_value may add when the file leaves them out: the plain values (texts, choices,
+#: switches; a quantity needs its unit, so it must be in the file) that are optional or belong to
+#: a section that is (the section is made with them).
+_ADDABLE = {
+    s.key
+    for s in SCHEMA
+    if s.form in ("text", "choice", "bool") and (s.optional or s.table in _OPTIONAL_TABLES)
+}
 
 
 def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str) -> None:
@@ -1872,8 +1987,10 @@ def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str
         if not isinstance(node, dict):  # parsed TOML: tables are dicts
             raise ScenarioError(f"{where}: {key}: unknown key; {parent} is a value, not a table")
         if part not in node:
-            if ".".join(parts) in _ADDABLE and i == len(parts) - 1:
-                node[part] = value
+            if ".".join(parts) in _ADDABLE:
+                for missing in parts[i:-1]:  # an optional section the key belongs to
+                    node = node.setdefault(missing, {})
+                node[parts[-1]] = value
                 return
             keys = ", ".join(node) if node else "(none)"
             raise ScenarioError(f"{where}: {key}: unknown key; keys of {parent}: {keys}")

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
 from excavsim.control import contour, impedance, servo, tde
+from excavsim.control.force_feedback import force_correction_law
 from excavsim.control.valve_feedforward import valve_feedforward
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import ContactModel
@@ -83,6 +84,8 @@ class CascadeParams:
     contact: ContactModel | None  # force(t, x, xdot, x_env, xdot_env) of the Mode B model
     cartesian: bool = True
     reference_timing: ReferenceTiming = ReferenceTiming.ALIGNED
+    #: (2,) k_F [1/s] of the outer loop on the machine's measured force (Mode B); 0: off
+    force_loop_gain: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 class Measurement(NamedTuple):
@@ -92,7 +95,7 @@ class Measurement(NamedTuple):
     q: np.ndarray  # (3,) joint angles [rad] (encoders)
     p_head: np.ndarray  # (3,) [Pa]
     p_rod: np.ndarray  # (3,) [Pa]
-    force: np.ndarray  # (2,) contact force of the tip on the environment [N] (force sensor)
+    force: np.ndarray  # (2,) contact force of the tip on the environment [N], as sensed
 
 
 class Reference(NamedTuple):
@@ -117,6 +120,7 @@ class CascadeState(NamedTuple):
     feedforward_tde: tde.TimeDelayState | None
     servo: servo.StrokeServoState
     torque_prev: np.ndarray  # (3,) measured cylinder torque of the previous tick [N m]
+    force_correction: np.ndarray  # (2,) Delta of the outer force loop (Mode B) [N]
 
 
 class TickOutput(NamedTuple):
@@ -129,6 +133,7 @@ class TickOutput(NamedTuple):
     servo_contour_error: float  # n^T (X_c - X) [m]
     adaptive_w: np.ndarray  # (2,) w [m/s]
     model_force: np.ndarray  # (2,) F_e,m at the model tip (Mode B; NaN otherwise) [N]
+    force_correction: np.ndarray  # (2,) Delta, the outer loop's correction of F_d [N]
 
 
 def cylinder_torque(machine: Machine, q, p_head, p_rod) -> np.ndarray:
@@ -162,6 +167,7 @@ def init(
             params.servo, np.asarray(initial_command, dtype=float) / params.servo.integral_gain
         ),
         torque_prev=cylinder_torque(m, q0, p_head, p_rod),
+        force_correction=np.zeros(2),
     )
 
 
@@ -227,8 +233,18 @@ def _joint_commands_paper(params, state, meas, ref):
     force = _model_force(params, meas.t, q, qd, ref.env_position, ref.env_velocity)
     # Eq. (21) force branch on the model: reuse the admittance law with the model's tip state.
     model_imp = impedance.ImpedanceState(tip[:2], tip_rate[:2], state.impedance.adaptive_offset)
+    fd = params.desired_force
+    correction = state.force_correction
     accel_xy, imp = impedance.step(
-        params.impedance, model_imp, ref.velocity, ref.acceleration, params.desired_force, force
+        params.impedance, model_imp, ref.velocity, ref.acceleration, fd + correction, force
+    )  # the model asked for F_d + Delta (the outer loop, control.force_feedback)
+    correction = np.array(
+        [
+            force_correction_law(
+                correction[a], fd[a], meas.force[a], params.force_loop_gain[a], params.period
+            )
+            for a in range(2)
+        ]
     )
     accel_gamma = impedance.position_control_acceleration(
         0.0, -tip_rate[2], ref.orientation - tip[2], params.orientation_kp, params.orientation_kd
@@ -245,8 +261,8 @@ def _joint_commands_paper(params, state, meas, ref):
         tip_next, kinematics.jacobian(m, q_next)[:2] @ qd_next, imp.adaptive_offset
     )
     if params.reference_timing is ReferenceTiming.ALIGNED:  # the model at t_k, as measured
-        return q, qd, u_acc, tip[:2], imp, force, model_tde, q_next, qd_next
-    return q_next, qd_next, u_acc, tip_next, imp, force, model_tde, q_next, qd_next
+        return q, qd, u_acc, tip[:2], imp, force, model_tde, q_next, qd_next, correction
+    return q_next, qd_next, u_acc, tip_next, imp, force, model_tde, q_next, qd_next, correction
 
 
 def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Reference):
@@ -269,6 +285,7 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
             math.nan,
             nan2,
             nan2,
+            nan2,
         )
         return out, state._replace(servo=servo_state, torque_prev=torque_now)
 
@@ -277,8 +294,9 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
             params, state, meas, ref
         )
         model_q, model_qd = state.model_q, state.model_qd
+        correction = state.force_correction
     else:
-        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde, model_q, model_qd = (
+        q_c, qd_c, u_acc, tip_c, imp, model_force, model_tde, model_q, model_qd, correction = (
             _joint_commands_paper(params, state, meas, ref)
         )
 
@@ -316,6 +334,9 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
         eps,
         imp.adaptive_offset,
         nan2 if model_force is None else model_force,
+        state.force_correction,  # the Delta this tick asked the model for
     )
-    new_state = CascadeState(imp, model_q, model_qd, model_tde, ff_state, servo_state, torque_now)
+    new_state = CascadeState(
+        imp, model_q, model_qd, model_tde, ff_state, servo_state, torque_now, correction
+    )
     return out, new_state

@@ -34,7 +34,9 @@ class CascadeController:
         params, memory = state
         o = observation
         r = o.reference
-        meas = cascade.Measurement(o.t, o.q.copy(), o.p_head.copy(), o.p_rod.copy(), o.force)
+        meas = cascade.Measurement(
+            o.t, o.q.copy(), o.p_head.copy(), o.p_rod.copy(), o.sensed_force.copy()
+        )
         ref = cascade.Reference(
             r.position,
             r.velocity,
@@ -56,5 +58,6 @@ class CascadeController:
             "servo_contour_error": out.servo_contour_error,
             "adaptive_w": out.adaptive_w,
             "model_force": out.model_force,
+            "force_correction": out.force_correction,
         }
         return out.u, (params, memory), signals

@@ -25,6 +25,7 @@ from excavsim.control.controller_blocks import (
     CONTROLLER_MEMORY,
     CONTROLLER_PARAMS,
 )
+from excavsim.control.force_feedback import force_correction_law
 from excavsim.control.impedance import admittance_law, position_branch
 from excavsim.control.servo import servo_law
 from excavsim.control.tde import tde_law
@@ -70,6 +71,7 @@ DT_MODEL = CONTROLLER_PARAMS.offset("model_inertia")  # 9, row-major
 FF_ON = CONTROLLER_PARAMS.offset("feedforward_on")
 DT_FF = CONTROLLER_PARAMS.offset("feedforward_inertia")  # 9, row-major
 ALIGNED = CONTROLLER_PARAMS.offset("aligned_reference")  # 1.0: track the command at t_k
+FORCE_KF = CONTROLLER_PARAMS.offset("force_loop_gain")  # 2, outer loop on the machine's force
 N_CTRL = CONTROLLER_PARAMS.size
 
 # Controller memory offsets (S = CONTROLLER_MEMORY)
@@ -90,6 +92,7 @@ S_INT = CONTROLLER_MEMORY.offset("servo_integral")  # 3 servo integral
 S_EPREV = CONTROLLER_MEMORY.offset("servo_previous_error")  # 3
 S_PRIMED = CONTROLLER_MEMORY.offset("servo_primed")
 S_TAU_MEAS = CONTROLLER_MEMORY.offset("measured_torque")  # 3 cylinder torque of the previous tick
+S_FCORR = CONTROLLER_MEMORY.offset("force_correction")  # 2 Delta of the outer force loop
 N_STATE = CONTROLLER_MEMORY.size
 
 # Offsets into the outputs row of a tick (TICK_OUTPUTS)
@@ -103,6 +106,8 @@ O_CONTOUR_ERROR = TICK_OUTPUTS.offset("servo_contour_error")
 O_ADAPTIVE_W = TICK_OUTPUTS.offset("adaptive_w")  # 2
 O_MODEL_FORCE = TICK_OUTPUTS.offset("model_force")  # 2
 O_FORCE = TICK_OUTPUTS.offset("force")  # 2
+O_SENSED = TICK_OUTPUTS.offset("sensed_force")  # 2
+O_FCORR = TICK_OUTPUTS.offset("force_correction")  # 2
 N_OUT = TICK_OUTPUTS.size
 
 
@@ -252,6 +257,7 @@ def controller_step(
     t,
     x,
     force,
+    sensed,
     ref_pos,
     ref_vel,
     ref_acc,
@@ -268,6 +274,9 @@ def controller_step(
     MW,
 ):
     """One control tick (cascade.step) on the flat memory S; writes the outputs row ``out``.
+
+    ``force`` (2,) is the machine's true contact force (recorded), ``sensed`` (2,) the force
+    sensor's reading of it, which the control laws use.
 
     ``W`` (32, 3), ``J``, ``Jd`` (3, 3) and ``MW`` (7, 6) are scratch buffers allocated once per
     run. Returns False when the commanded tip is out of reach (the run then stops as non-finite).
@@ -300,6 +309,8 @@ def controller_step(
             out[O_STROKE_ACC_REF + i] = 0.0
         out[O_FORCE] = force[0]
         out[O_FORCE + 1] = force[1]
+        out[O_SENSED] = sensed[0]
+        out[O_SENSED + 1] = sensed[1]
         for i in range(3):
             S[S_TAU_MEAS + i] = torque_now[i]
         return True
@@ -314,6 +325,8 @@ def controller_step(
     model_force = W[12]  # (2 used)
     model_force[:] = np.nan
     aligned = C[ALIGNED] != 0.0
+    out[O_FCORR] = S[S_FCORR]  # the Delta this tick asks the model for (updated below)
+    out[O_FCORR + 1] = S[S_FCORR + 1]
     if C[ARCH] == 0.0:
         # Mode A: admittance (Eqs. 20-21 [C]) with the measured force; the servos track X_c,k
         # (aligned) or X_c,k+1 (after the update)
@@ -326,7 +339,7 @@ def controller_step(
         for a in range(2):
             v[a], S[S_XC + a], S[S_VC + a], S[S_W + a] = admittance_law(
                 S[S_XC + a], S[S_VC + a], S[S_W + a], ref_vel[a], ref_acc[a], C[FORCE_D + a],
-                force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
+                sensed[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
             )  # fmt: skip
         v[2] = 0.0
         if not aligned:
@@ -360,10 +373,15 @@ def controller_step(
             tip_rate[i] = J[i, 0] * mqd[0] + J[i, 1] * mqd[1] + J[i, 2] * mqd[2]
         _model_force(E, t, tip, tip_rate, env_pos, env_vel, model_force)
         for a in range(2):  # Eq. (21) force branch on the model's tip state (its V and w)
+            # the model is asked for F_d + Delta (the outer loop, control.force_feedback)
             v[a], _, _, S[S_W + a] = admittance_law(
-                tip[a], tip_rate[a], S[S_W + a], ref_vel[a], ref_acc[a], C[FORCE_D + a],
-                model_force[a], C[IMP_M + a], C[IMP_B + a], C[IMP_ETA + a], delta,
+                tip[a], tip_rate[a], S[S_W + a], ref_vel[a], ref_acc[a],
+                C[FORCE_D + a] + S[S_FCORR + a], model_force[a], C[IMP_M + a], C[IMP_B + a],
+                C[IMP_ETA + a], delta,
             )  # fmt: skip
+            S[S_FCORR + a] = force_correction_law(
+                S[S_FCORR + a], C[FORCE_D + a], sensed[a], C[FORCE_KF + a], delta
+            )
         v[2] = position_branch(0.0, -tip_rate[2], orientation - tip[2], C[ORI_KP], C[ORI_KD])
         kinematics.jacobian_dot_from(
             lengths, trig[0], trig[1], trig[2], trig[3], trig[4], trig[5], mqd, Jd
@@ -426,7 +444,7 @@ def controller_step(
         torque = W[18]  # J is still the Jacobian at q (contour compensation above)
         _tde(
             C, S, DT_FF, S_FF_Q1, S_FF_Q2, S_FF_TAU, S_FF_TAUE, S_TAU_MEAS,
-            q, u_acc, J, force, torque, W[19:21],
+            q, u_acc, J, sensed, torque, W[19:21],
         )  # fmt: skip
         cyl_force = W[28]
         for i in range(3):
@@ -449,4 +467,6 @@ def controller_step(
     out[O_MODEL_FORCE + 1] = model_force[1]
     out[O_FORCE] = force[0]
     out[O_FORCE + 1] = force[1]
+    out[O_SENSED] = sensed[0]
+    out[O_SENSED + 1] = sensed[1]
     return True

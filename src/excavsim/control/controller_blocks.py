@@ -54,6 +54,7 @@ CONTROLLER_PARAMS = Layout(
         Field(
             "aligned_reference", 1, "-", "1.0: the servos track the commanded state at t_k"
         ),  # fmt: skip
+        Field("force_loop_gain", 2, "1/s", "k_F of the outer loop on the machine's force (Mode B)"),
     ),
 )
 
@@ -89,6 +90,7 @@ CONTROLLER_MEMORY = Layout(
         Field("servo_previous_error", 3, "m", "e_{k-1} of the servo (Eq. 15)"),
         Field("servo_primed", 1, "-", "1.0 once the servo has an e_{k-1}"),
         Field("measured_torque", 3, "N*m", "cylinder torque from the pressures, previous tick"),
+        Field("force_correction", 2, "N", "Delta, the outer loop's correction of F_d (Mode B)"),
     ),
 )
 
@@ -117,6 +119,7 @@ def controller_values(params: cascade.CascadeParams, n_sub: int) -> dict[str, ob
         "model_inertia": params.model_tde.inertia_estimate,
         "feedforward_on": 0.0 if ff is None else 1.0,
         "feedforward_inertia": np.zeros(9) if ff is None else ff.inertia_estimate,
+        "force_loop_gain": params.force_loop_gain,
         "aligned_reference": (
             1.0 if params.reference_timing is cascade.ReferenceTiming.ALIGNED else 0.0
         ),
@@ -135,6 +138,7 @@ def memory_values(state: cascade.CascadeState) -> dict[str, object]:
         "servo_previous_error": state.servo.previous_error,
         "servo_primed": 1.0 if state.servo.primed else 0.0,
         "measured_torque": state.torque_prev,
+        "force_correction": state.force_correction,
     }
     for prefix, tde_state in (
         ("model_tde", state.model_tde),

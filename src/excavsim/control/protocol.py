@@ -59,7 +59,8 @@ MEASURED = Layout(
         Field("tip", 2, "m", "tip position (x, y) (Eq. 2)"),
         Field("tip_gamma", 1, "rad", "bucket orientation gamma, right after tip (Eq. 2)"),
         Field("tip_velocity", 2, "m/s", "tip velocity J_xy theta_dot"),
-        Field("force", 2, "N", "contact force of the tip on the environment"),
+        Field("force", 2, "N", "contact force of the tip on the environment (true)"),
+        Field("sensed_force", 2, "N", "that force as the scenario's [force_sensor] gives it"),
     ),
 )
 _STROKE = MEASURED.offset("stroke")
@@ -68,6 +69,7 @@ _TIP = MEASURED.offset("tip")
 assert MEASURED.offset("tip_gamma") == _TIP + 2  # Observation.tip is the pose (x, y, gamma)
 _TIP_VELOCITY = MEASURED.offset("tip_velocity")
 _FORCE = MEASURED.offset("force")
+_SENSED_FORCE = MEASURED.offset("sensed_force")
 
 
 class TaskReference:
@@ -123,7 +125,9 @@ class Observation:
     (``q``, ``qd``, ``p_head``, ``p_rod``, ``spool``, ``spool_rate``, each (3,) per joint) and
     of the measured signals (:data:`MEASURED`: ``stroke``, ``stroke_rate`` (3,) [m, m/s], ``tip`` (3,) x, y, gamma
     [m, m, rad], ``tip_velocity`` (2,) [m/s], ``force`` (2,) the contact force of the tip on the
-    environment [N]). ``reference`` is the scenario's task at this tick (:class:`TaskReference`).
+    environment [N], ``sensed_force`` (2,) that force as the scenario's force sensor gives it, with
+    its noise and filter, or estimated from the pressures: :mod:`excavsim.control.force_sensing`;
+    the built-in cascade uses it). ``reference`` is the scenario's task at this tick (:class:`TaskReference`).
     The arrays belong to the observation: a controller may keep them.
     """
 
@@ -133,7 +137,7 @@ class Observation:
         self.k = k
         self.t = t
         self.state = state
-        self.measured = measured  # (13,), laid out by MEASURED
+        self.measured = measured  # laid out by MEASURED
         self.reference = reference
 
     @property
@@ -179,6 +183,10 @@ class Observation:
     @property
     def force(self) -> np.ndarray:
         return self.measured[_FORCE : _FORCE + 2]
+
+    @property
+    def sensed_force(self) -> np.ndarray:
+        return self.measured[_SENSED_FORCE : _SENSED_FORCE + 2]
 
 
 @runtime_checkable

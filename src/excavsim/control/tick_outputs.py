@@ -20,7 +20,9 @@ TICK_OUTPUTS = Layout(
         Field("servo_contour_error", 1, "m", "contour error of the machine against X_c (Eq. 16)"),
         Field("adaptive_w", 2, "m/s", "adaptive offset w of the impedance law (Eq. 21)"),
         Field("model_force", 2, "N", "contact force on the reference model (paper architecture)"),
-        Field("force", 2, "N", "measured contact force on the machine"),
+        Field("force", 2, "N", "the machine's contact force on the environment (true)"),
+        Field("sensed_force", 2, "N", "the contact force the controller got (force sensor)"),
+        Field("force_correction", 2, "N", "Delta, the outer force loop's correction of F_d"),
     ),
 )
 #: The column names of the output row, in order.

@@ -12,12 +12,13 @@ run between the two are :mod:`excavsim.sim.compiled_loop` (all in numba) and
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from excavsim.control import cascade, impedance, servo, tde
+from excavsim.control import cascade, force_sensing, impedance, servo, tde
 from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import FixedGround
@@ -47,6 +48,9 @@ class Setup:
     x0: np.ndarray  # (18,) initial plant state
     u0: np.ndarray  # (3,) holding command [V]
     contact_params: np.ndarray  # flat contact array of the compiled core
+    sensor: force_sensing.ForceSensorParams  # the force the controller is given
+    sensor_params: np.ndarray  # its block (force_sensing.FORCE_SENSOR)
+    force_noise: np.ndarray  # (N, 2) the sensor's noise at every tick [N]
 
 
 def build(scenario) -> Setup:
@@ -124,7 +128,9 @@ def build(scenario) -> Setup:
         contact=contact,
         cartesian=cartesian,
         reference_timing=ctrl.reference_timing,
+        force_loop_gain=_force_loop_gain(scenario, cartesian),
     )
+    sensor = scenario.force_sensor
     return Setup(
         scenario=scenario,
         params=params,
@@ -141,7 +147,34 @@ def build(scenario) -> Setup:
         x0=x0,
         u0=u0,
         contact_params=plant.contact_params(contact),
+        sensor=sensor,
+        sensor_params=force_sensing.pack_sensor(sensor, delta),
+        force_noise=sensor.noise_samples(n),
     )
+
+
+def _force_loop_gain(scenario, cartesian: bool) -> np.ndarray:
+    """k_F (2,) [1/s] of the outer force loop: the file's, or designed from the model
+    (analysis.force_loop) when it gives none; zeros when the loop is off or does not apply (the
+    hydraulic architecture closes its force loop through the machine already). A given gain that
+    misses the margins on the scenario's loop is warned about."""
+    fb = scenario.controller.force_feedback
+    paper = scenario.controller.architecture is cascade.Architecture.PAPER
+    if not (fb.enabled and paper and cartesian and scenario.environment.enabled):
+        return np.zeros(2)
+    from excavsim.analysis import force_loop  # late: only runs with the outer loop
+
+    if fb.integral_gain is None:
+        try:
+            gain, _ = force_loop.design_for(scenario)
+        except ValueError as e:
+            raise ValueError(
+                f"scenario {scenario.name!r}: [controller.force_feedback]: {e}"
+            ) from None
+        return gain
+    for problem in force_loop.check_for(scenario, fb.integral_gain):
+        warnings.warn(f"scenario {scenario.name!r}: {problem}", stacklevel=3)
+    return np.asarray(fb.integral_gain, dtype=float)
 
 
 def _check_tde(machine, path, orientation, tde_params) -> None:

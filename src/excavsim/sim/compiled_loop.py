@@ -17,6 +17,7 @@ from excavsim.control.compiled_cascade import (
     controller_step,
 )
 from excavsim.control.controller_blocks import initial_memory, pack_controller
+from excavsim.control.force_sensing import initial_sensor_memory, sense_force
 from excavsim.model import compiled_plant
 from excavsim.model.kernel import kernel
 
@@ -46,12 +47,18 @@ def run_closed_loop(
     Jd,
     MW,
     u,
+    F,
+    FM,
+    noise,
+    sensed,
 ):
     """The whole closed loop; returns (status, index, ticks done). The tick of :func:`controller_step` and the plant core, per control period.
 
     ``x`` (18,) starts as the initial state and ends as the last; ``work`` (6, 18), ``force`` (2,),
     ``W`` (32, 3), ``J``, ``Jd`` (3, 3), ``MW`` (7, 6) and ``u`` (3,) are scratch (:func:`run`
-    allocates them, so nothing here needs numba's runtime).
+    allocates them, so nothing here needs numba's runtime). ``F``, ``FM`` are the force sensor's
+    parameters and memory (control.force_sensing), ``noise`` (N, 2) its noise per tick, ``sensed``
+    (2,) scratch for its reading.
     """
     n = t.shape[0]
     compiled_plant.store_row(states, 0, x)
@@ -59,6 +66,7 @@ def run_closed_loop(
     n_sub = int(C[N_SUB])
     for k in range(n):
         compiled_plant.contact_force(P, E, x, t[k], env_pos[k], env_vel[k], force)
+        sense_force(P, F, FM, x, force, noise[k], J[0:2], sensed)
         ok = controller_step(
             P,
             E,
@@ -67,6 +75,7 @@ def run_closed_loop(
             t[k],
             x,
             force,
+            sensed,
             ref_pos[k],
             ref_vel[k],
             ref_acc[k],
@@ -133,5 +142,9 @@ def run(setup):
         np.zeros((3, 3)),
         np.zeros((7, 6)),
         np.zeros(3),
+        f(setup.sensor_params),
+        initial_sensor_memory(),
+        f(setup.force_noise),
+        np.zeros(2),
     )
     return states[: ticks + 1], outputs[:ticks], status, where, ticks

@@ -29,6 +29,7 @@ import numpy as np
 
 from excavsim.control import cascade, compiled_cascade, controller_blocks
 from excavsim.control.cascade_controller import CascadeController
+from excavsim.control.force_sensing import initial_sensor_memory, sense_force
 from excavsim.control.protocol import (
     COMMAND_VALUES,
     MEASURED,
@@ -60,8 +61,10 @@ _M_TIP = MEASURED.offset("tip")  # x, y
 _M_TIP_GAMMA = MEASURED.offset("tip_gamma")
 _M_TIP_VELOCITY = MEASURED.offset("tip_velocity")
 _M_FORCE = MEASURED.offset("force")
+_M_SENSED = MEASURED.offset("sensed_force")
 _U = TICK_OUTPUTS.offset("u")
 _FORCE = TICK_OUTPUTS.offset("force")
+_SENSED = TICK_OUTPUTS.offset("sensed_force")
 _STROKE_REF = TICK_OUTPUTS.offset("stroke_ref")
 
 
@@ -151,6 +154,8 @@ class Simulator:
         self._where = -1
         self._work = np.zeros((6, plant.STATE_SIZE))
         self._geometry = np.zeros((2, 3))
+        self._sensor_memory = initial_sensor_memory()
+        self._sensor_scratch = np.zeros((2, 3))
         if self.commands is not CommandKind.VALVE:
             state = cascade.init(
                 s.params, self._x[plant.THETA], s.u0, self._x[plant.P_HEAD], self._x[plant.P_ROD]
@@ -226,6 +231,7 @@ class Simulator:
                 u = _vector(command, 3, "valve command [V]")
             row[_U : _U + 3] = np.minimum(np.maximum(u, -self._u_max), self._u_max)
             row[_FORCE : _FORCE + 2] = self._observation.force
+            row[_SENSED : _SENSED + 2] = self._observation.sensed_force
             if not self.setup.params.cartesian and np.isnan(row[_STROKE_REF]):
                 # a stroke-step task: its stroke references are the run's unless the controller
                 # recorded its own (what the step metrics score)
@@ -357,6 +363,11 @@ class Simulator:
             tip = measured[_M_TIP : _M_TIP + 2]
             velocity = measured[_M_TIP_VELOCITY : _M_TIP_VELOCITY + 2]
             measured[_M_FORCE : _M_FORCE + 2] = self._contact_force(t, tip, velocity, xe, k)
+        sense_force(
+            self._P, self.setup.sensor_params, self._sensor_memory, self._x,
+            measured[_M_FORCE : _M_FORCE + 2], self.setup.force_noise[k], self._sensor_scratch,
+            measured[_M_SENSED : _M_SENSED + 2],
+        )  # fmt: skip
         reference = TaskReference(
             self._ref_position[k],
             self._ref_velocity[k],
@@ -402,6 +413,7 @@ class Simulator:
         return compiled_cascade.controller_step(
             self._P, self._E, self._C, self._S, self.setup.t[k], self._x,
             np.ascontiguousarray(self._observation.force),
+            np.ascontiguousarray(self._observation.sensed_force),
             ref_pos, ref_vel, ref_acc, self._orientation, direction[0], direction[1],
             self._env_position[k], self._env_velocity[k], stroke_ref, row,
             self._W, self._J, self._Jd, self._MW,

@@ -1,0 +1,242 @@
+"""The outer force loop of the paper architecture, linearised: its margins and the gain k_F.
+
+The loop of :mod:`excavsim.control.force_feedback`, per axis, from the correction Delta to the
+machine's measured force, linearised about contact (docs/parts/controllers.md, "The machine's
+force in the loop"):
+
+* the reference model under the impedance law with its adaptive offset (Eqs. 20-21 with the
+  spring-damper of Eq. 24, TDE taken as exact), from the force it is asked for to its contact
+  force: ``T_m(s) = (K_e + B_e s)(s + eta/delta) / (M s^3 + (B + B_e) s^2 + (K_e + (eta/delta)
+  B_e) s + (eta/delta) K_e)``, unit gain at s = 0;
+* the machine following the model's motion: a first-order lag at the stroke servos' closed-loop
+  bandwidth omega_s, so the machine's force is ``S(s) T_m(s)`` of the request;
+* the force sensor's low-pass (when it has one) and one control period of delay (the reading of
+  tick k acts on the model from tick k + 1);
+* the integral ``k_F / s``.
+
+The open loop is ``L(s) = k_F / s * S(s) T_m(s) F(s) e^{-s delta}``; :func:`margins` gives its gain
+and phase margins from its frequency response (``tests/test_force_loop.py`` holds them to
+python-control's on a Pade form of the delay), :func:`design_gain` the largest k_F that keeps both margins at
+least :data:`GAIN_MARGIN_DB` and :data:`PHASE_MARGIN_DEG`. They are larger than the 6 dB / 45 deg
+asked of the servos because S is the crudest part of the model: it stands for the three servos,
+the contour compensation and the Jacobian between them.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+GAIN_MARGIN_DB = 10.0  # [dB] the designed loop's least gain margin
+PHASE_MARGIN_DEG = 60.0  # [deg] the designed loop's least phase margin
+MAX_GAIN = 50.0  # [1/s] the search's upper end
+
+
+@dataclass(frozen=True)
+class ForceLoopPlant:
+    """The parameters of one axis' loop (SI).
+
+    ``mass``, ``damping`` the target impedance M [kg], B [N s/m]; ``stiffness``,
+    ``env_damping`` the environment K_e [N/m], B_e [N s/m]; ``adaptation_gain`` eta [-];
+    ``period`` delta [s]; ``servo_bandwidth`` omega_s [rad/s]; ``sensor_cutoff`` the force
+    sensor's low-pass omega_c [rad/s] (0: none).
+    """
+
+    mass: float
+    damping: float
+    stiffness: float
+    env_damping: float
+    adaptation_gain: float
+    period: float
+    servo_bandwidth: float
+    sensor_cutoff: float = 0.0
+
+    def request_to_force(self, s):
+        """From the force the model is asked for to the machine's sensed force (no delay), at
+        the complex frequencies ``s`` (an array [rad/s], or python-control's ``tf("s")``)."""
+        a = self.adaptation_gain / self.period
+        m, b, k, be = self.mass, self.damping, self.stiffness, self.env_damping
+        model = (k + be * s) * (s + a) / (m * s**3 + (b + be) * s**2 + (k + a * be) * s + a * k)
+        ws = self.servo_bandwidth
+        path = model * ws / (s + ws)
+        if self.sensor_cutoff > 0.0:
+            wc = self.sensor_cutoff
+            path = path * wc / (s + wc)
+        return path
+
+    def open_loop(self, gain: float, w: np.ndarray) -> np.ndarray:
+        """L(j w) of the outer loop with integral gain k_F = ``gain`` [1/s], the one-period delay
+        exact, at the angular frequencies ``w`` [rad/s]."""
+        s = 1j * np.asarray(w, dtype=float)
+        return gain / s * self.request_to_force(s) * np.exp(-s * self.period)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Gain margin [dB] (inf: none), phase margin [deg] and crossover [rad/s] of a loop."""
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    crossover: float
+
+    def holds(self, gain_margin_db: float, phase_margin_deg: float) -> bool:
+        return self.gain_margin_db >= gain_margin_db and self.phase_margin_deg >= phase_margin_deg
+
+
+def _grid(period: float) -> np.ndarray:
+    """Angular frequencies up to the Nyquist frequency pi/delta, 400 per decade [rad/s]."""
+    top = math.pi / period
+    return np.logspace(math.log10(top) - 6.0, math.log10(top), 2401)
+
+
+def margins(plant: ForceLoopPlant, gain: float) -> LoopMargins:
+    """The outer loop's margins at integral gain ``gain`` [1/s], from its frequency response up
+    to the Nyquist frequency (first gain crossover and first -180 deg crossing; linear
+    interpolation in log frequency between grid points)."""
+    w = _grid(plant.period)
+    response = plant.open_loop(gain, w)
+    magnitude = np.abs(response)
+    phase = np.degrees(np.unwrap(np.angle(response)))
+    logw = np.log10(w)
+
+    def crossing(values, level):
+        below = np.nonzero(values < level)[0]
+        if below.size == 0 or below[0] == 0:
+            return None
+        i = below[0]
+        f = (level - values[i - 1]) / (values[i] - values[i - 1])
+        return i, f
+
+    c = crossing(np.log10(magnitude), 0.0)
+    if c is None:
+        wc, pm = math.nan, math.inf
+    else:
+        i, f = c
+        wc = 10 ** (logw[i - 1] + f * (logw[i] - logw[i - 1]))
+        pm = 180.0 + phase[i - 1] + f * (phase[i] - phase[i - 1])
+    p = crossing(phase, -180.0)
+    if p is None:
+        gm = math.inf
+    else:
+        i, f = p
+        gm = -20.0 * (np.log10(magnitude[i - 1]) + f * np.log10(magnitude[i] / magnitude[i - 1]))
+    return LoopMargins(float(gm), float(pm), float(wc))
+
+
+@functools.lru_cache(maxsize=256)
+def design_gain(
+    plant: ForceLoopPlant,
+    gain_margin_db: float = GAIN_MARGIN_DB,
+    phase_margin_deg: float = PHASE_MARGIN_DEG,
+) -> float:
+    """The largest k_F [1/s] (to 1 %) whose loop keeps both margins; raises ``ValueError`` when
+    none does (the inner loops are too slow or unstable for an outer force loop)."""
+    lo, hi = 0.0, MAX_GAIN
+    if not margins(plant, 1e-3).holds(gain_margin_db, phase_margin_deg):
+        raise ValueError(
+            "no outer force-loop gain holds the margins: the model's force loop or the servo is "
+            "too slow or not stable"
+        )
+    if margins(plant, hi).holds(gain_margin_db, phase_margin_deg):
+        return hi
+    lo = 1e-3
+    while hi - lo > 0.01 * lo:
+        mid = math.sqrt(lo * hi)
+        if margins(plant, mid).holds(gain_margin_db, phase_margin_deg):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def servo_bandwidth(machine, servo_gain, pose) -> float:
+    """omega_s [rad/s]: the slowest stroke servo's loop gain K_p K_vel at ``pose`` (3,) [rad]
+    (the crossover of a proportional loop on an integrating valve-cylinder), over boom and arm,
+    the two cylinders that move the tip in the levelling plane."""
+    from excavsim.model import hydraulics  # late: python-control's models, only for a design
+
+    gains = []
+    for joint in (0, 1):
+        lin = hydraulics.linearise(machine, joint, pose)
+        gains.append(float(servo_gain[joint]) * min(lin.K_vel_extend, lin.K_vel_retract))
+    return min(gains)
+
+
+def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
+    """The loop of axis ``axis`` (0 x, 1 y) of a scenario's paper architecture at the extremes of
+    its environment (the least and the largest stiffness of a time-varying one) and at the path's
+    start, middle and end poses; the design must hold on every one."""
+    from excavsim.model import kinematics
+
+    env = scenario.environment
+    ctrl = scenario.controller
+    m = scenario.machine
+    path = scenario.path_object()
+    times = np.linspace(path.t0, path.t1, 3)
+    points = np.asarray(path.position(times), dtype=float).reshape(-1, 2)
+    poses = kinematics.inverse_batch(m, points, scenario.path.orientation)
+    if env.ground is not None:  # a fixed ground: its normal law on both axes
+        stiffness = [env.ground.normal_stiffness]
+        damping = [env.ground.normal_damping]
+    else:
+        k, b = env.stiffness[axis], env.damping[axis]
+        stiffness = [k.offset - abs(k.amplitude), k.offset + abs(k.amplitude)]
+        damping = [b.offset - abs(b.amplitude), b.offset + abs(b.amplitude)]
+    plants = []
+    for pose in poses:
+        ws = servo_bandwidth(m, ctrl.servo.proportional_gain, pose)
+        for ke, be in zip(stiffness, damping, strict=True):
+            plants.append(
+                ForceLoopPlant(
+                    mass=float(ctrl.impedance.mass[axis]),
+                    damping=float(ctrl.impedance.damping[axis]),
+                    stiffness=float(ke),
+                    env_damping=float(be),
+                    adaptation_gain=float(ctrl.impedance.adaptation_gain),
+                    period=scenario.timing.control_period,
+                    servo_bandwidth=ws,
+                    sensor_cutoff=float(scenario.force_sensor.cutoff),
+                )
+            )
+    return plants
+
+
+def design_for(scenario) -> tuple[np.ndarray, list[LoopMargins]]:
+    """k_F (2,) [1/s] for a scenario (the least of :func:`design_gain` over
+    :func:`plants_for` of each axis) and the worst margins it gives per axis."""
+    gains, worst = [], []
+    for axis in (0, 1):
+        plants = plants_for(scenario, axis)
+        gain = min(design_gain(p) for p in plants)
+        gains.append(gain)
+        found = [margins(p, gain) for p in plants]
+        worst.append(
+            LoopMargins(
+                min(f.gain_margin_db for f in found),
+                min(f.phase_margin_deg for f in found),
+                float(np.nanmin([f.crossover for f in found])),
+            )
+        )
+    return np.asarray(gains), worst
+
+
+def check_for(scenario, gain) -> list[str]:
+    """Words for every axis whose loop with gains ``gain`` (2,) [1/s] misses 6 dB / 45 deg."""
+    problems = []
+    for axis, name in ((0, "x"), (1, "y")):
+        if gain[axis] <= 0.0:
+            continue
+        for p in plants_for(scenario, axis):
+            found = margins(p, float(gain[axis]))
+            if not found.holds(6.0, 45.0):
+                problems.append(
+                    f"force loop {name}: k_F = {gain[axis]:g} 1/s leaves a gain margin of "
+                    f"{found.gain_margin_db:.1f} dB and a phase margin of "
+                    f"{found.phase_margin_deg:.0f} deg (K_e = {p.stiffness:g} N/m); "
+                    "6 dB and 45 deg are wanted"
+                )
+                break
+    return problems
