@@ -948,6 +948,29 @@ class Scenario:
             _set_existing(data, parts, value, dotted_key, where)
         return self._reread(data, f"with {dotted_key} = {value!r}")
 
+    def with_source(self, dotted_key: str, text: str) -> Scenario:
+        """A copy whose quantity ``dotted_key`` (e.g. ``"controller.servo.integral_gain"``) has
+        the ``source`` text ``text``: where the value came from (``excavsim tune`` writes what it
+        designed and the margins achieved). Unknown keys and keys that are not a quantity raise
+        :class:`ScenarioError`."""
+        where = f"scenario {self.name!r} (with_source)"
+        if not isinstance(text, str):
+            raise ScenarioError(f"{where}: {dotted_key}: the source must be a text, got {text!r}")
+        data = self._data(where)
+        node: Any = data
+        parts = dotted_key.split(".")
+        for i, part in enumerate(parts):
+            if not isinstance(node, dict) or part not in node:
+                parent = ".".join(parts[:i]) or "the file"
+                raise ScenarioError(f"{where}: {dotted_key}: unknown key of {parent}")
+            node = node[part]
+        if not (isinstance(node, dict) and "value" in node):
+            raise ScenarioError(
+                f"{where}: {dotted_key}: not a quantity {{ value = ..., unit = ... }}"
+            )
+        node["source"] = text
+        return self._reread(data, f"source of {dotted_key}")
+
     @property
     def folder(self) -> Path | None:
         """The folder of the file this scenario was read from (relative machine paths start here)."""
