@@ -15,6 +15,8 @@ from excavsim.files import kernel_cache
 
 kernel_cache.refresh()  # before any kernel runs: numba's cache must not outlive a changed law
 
+from excavsim.analysis.servo_design import ServoDesign, design_servo, tuned_scenario
+from excavsim.analysis.servo_margins import ServoMargins, servo_margins
 from excavsim.control.cascade_controller import CascadeController
 from excavsim.control.protocol import (
     CommandKind,
@@ -46,12 +48,17 @@ __all__ = [
     "Result",
     "Scenario",
     "ScenarioError",
+    "ServoDesign",
+    "ServoMargins",
     "Stop",
     "StopCause",
     "builtin_scenarios",
+    "design_servo",
     "load_scenario",
+    "servo_margins",
     "simulate",
     "simulate_open_loop",
     "sweep",
+    "tuned_scenario",
 ]
 __version__ = "0.1.0"

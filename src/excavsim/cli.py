@@ -6,6 +6,8 @@
     excavsim run SCENARIO [--out DIR] [--format csv|parquet]
     excavsim sweep SCENARIO (--vary KEY=LO:HI:N ... | --random KEY=LO:HI ... --samples N [--seed S])
                    [--out results.parquet] [--resume] [--workers W] [--chunk-size C] [--dask ADDRESS]
+    excavsim tune SCENARIO [--out FILE.toml]      servo gains designed for GM >= 6 dB, PM >= 45 deg
+    excavsim margins SCENARIO [--out DIR]         the servos' margins along the path: CSV and PNG
     excavsim scenarios                            the built-in scenarios
     excavsim show NAME                            a built-in's TOML, to copy and edit
 
@@ -293,6 +295,10 @@ def run(
     warned = warning_text(caught)
     if warned:
         sys.stderr.write(f"excavsim: warning: {_one_line(warned)}\n")
+    if user is None:
+        margin_warning = _servo_margin_warning(sc)
+        if margin_warning:
+            sys.stderr.write(f"excavsim: warning: {margin_warning}\n")
     windows = windows_for(sc)  # the scenario's [scoring], else the default rule; None for a step
     m = run_metrics(result, windows)
     m["backend"] = backend.value
@@ -520,6 +526,133 @@ def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")])
     except BadInput as exc:
         raise _fail(exc) from None
     typer.echo(text, nl=not text.endswith("\n"))
+
+
+# --- servo margins and design ------------------------------------------------------------------
+
+#: Poses the run's margin check looks at (ends included): cheap, and the margins change slowly.
+RUN_CHECK_POSES = 5
+
+
+def _servo_margin_warning(sc) -> str:
+    """One line when the scenario's servos miss GM 6 dB / PM 45 deg on its path, else ""."""
+    from excavsim.analysis.servo_margins import servo_margins
+
+    try:
+        found = servo_margins(sc, n_poses=RUN_CHECK_POSES).violations()
+    except ValueError:  # a pose the linearisation cannot hold: the run itself reports it
+        return ""
+    if not found:
+        return ""
+    return (
+        "stroke servo below GM 6 dB / PM 45 deg on the path (linearised): "
+        + "; ".join(found)
+        + f" (excavsim margins {sc.name}; excavsim tune designs gains that hold)"
+    )
+
+
+def _margin_table(title: str, margins) -> Table:
+    from excavsim.viz.margin_report import summary_rows
+
+    table = Table(title=title)
+    for column in (
+        "cylinder",
+        "K_p [V/m]",
+        "K_i [V/(m s)]",
+        "worst GM [dB]",
+        "worst PM [deg]",
+        "at",
+    ):
+        table.add_column(column)
+    for row in summary_rows(margins):
+        table.add_row(*(Text(c) for c in row))
+    return table
+
+
+@app.command()
+def tune(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a .toml file.")],
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="The scenario file to write \\[default: out/<name>-tuned.toml]."
+        ),
+    ] = None,
+    poses: Annotated[
+        int, typer.Option("--poses", help="Poses along the path (ends included).")
+    ] = 51,
+) -> None:
+    """Design the stroke servos' K_p, K_i, K_ff for GM >= 6 dB and PM >= 45 deg at every pose of
+    the path; write the scenario with them and print the margins before and after."""
+    from excavsim.analysis.servo_design import design_servo, tuned_scenario
+    from excavsim.config.scenario import load_scenario
+
+    try:
+        with _bad_input():
+            sc = load_scenario(scenario)
+            target = out if out is not None else Path("out") / f"{sc.name}-tuned.toml"
+            if target.exists() and target.is_dir():
+                raise BadInput(f"--out {target}: is a directory; give a .toml file")
+            if poses < 2:
+                raise BadInput(f"--poses {poses}: must be at least 2")
+            with _progress() as bar:
+                bar.add_task(f"designing the servos of {sc.name}", total=None)
+                try:
+                    design = design_servo(sc, n_poses=poses)
+                except ValueError as exc:
+                    raise BadInput(f"scenario {sc.name!r}: {exc}") from None
+                tuned = tuned_scenario(sc, design)
+    except BadInput as exc:
+        raise _fail(exc) from None
+    target.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(target, tuned.source)
+    console = _stdout()
+    console.print(_margin_table(f"{sc.name}: the scenario's servo gains", design.before))
+    console.print(_margin_table(f"{sc.name}: designed gains", design.margins))
+    for c in design.cylinders:
+        if not c.feasible:
+            sys.stderr.write(f"excavsim: warning: {_one_line(c.reason)}\n")
+    console.print(Text(f"wrote {target}"))
+
+
+@app.command()
+def margins(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a .toml file.")],
+    out: Annotated[
+        Path | None,
+        typer.Option("--out", "-o", help="Output directory \\[default: out/<scenario name>]."),
+    ] = None,
+    poses: Annotated[
+        int, typer.Option("--poses", help="Poses along the path (ends included).")
+    ] = 51,
+) -> None:
+    """Write the stroke servos' margin report: margins.csv (every pose and cylinder) and
+    margins.png (GM and PM along the path, the 6 dB / 45 deg limits drawn); print the worst."""
+    from excavsim.analysis.servo_margins import servo_margins
+    from excavsim.config.scenario import load_scenario
+    from excavsim.viz.margin_report import write_report
+
+    try:
+        with _bad_input():
+            sc = load_scenario(scenario)
+            out_dir = out if out is not None else Path("out") / sc.name
+            _check_out_dir(out_dir)
+            if poses < 2:
+                raise BadInput(f"--poses {poses}: must be at least 2")
+            try:
+                found = servo_margins(sc, n_poses=poses)
+            except ValueError as exc:
+                raise BadInput(f"scenario {sc.name!r}: {exc}") from None
+    except BadInput as exc:
+        raise _fail(exc) from None
+    written = write_report(found, out_dir, sc.name)
+    console = _stdout()
+    console.print(
+        _margin_table(f"{sc.name}: stroke servo margins ({len(found.poses.q)} poses)", found)
+    )
+    verdict = "hold" if found.holds() else "do NOT hold"
+    console.print(Text(f"GM >= 6 dB and PM >= 45 deg {verdict} at every pose"))
+    console.print(Text(f"wrote {', '.join(str(p) for p in written)}"))
 
 
 # --- entry point --------------------------------------------------------------------------------

@@ -277,11 +277,12 @@ def design_servo(
         rounded = [sm.loop_margins(p, kp_r, ki_r, period) for p in plants]
         if all(m.holds(gain_margin_db, phase_margin_deg) for m in rounded):
             kp, ki = kp_r, ki_r
-        if task[j] is None:
+        moving = task[j]
+        if moving is None:
             velocity_gain = math.nan
             kff = kff_old * ki_old / ki  # the same velocity feed-forward K_i K_ff
         else:
-            velocity_gain = hydraulics.linearise(machine, j, poses.q[0], task[j]).K_vel
+            velocity_gain = hydraulics.linearise(machine, j, poses.q[0], moving).K_vel
             kff = 1.0 / (ki * velocity_gain)
         cylinders.append(
             CylinderDesign(j, True, kp, ki, float(f"{kff:.4g}"), velocity_gain, crossover, "")

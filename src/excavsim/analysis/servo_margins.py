@@ -482,7 +482,7 @@ def _worse(a: LoopMargins, b: LoopMargins) -> bool:
     return _shortfall(a) > _shortfall(b)
 
 
-def pose_plants(machine: Machine, q, direction: str) -> list[list[StrokePlant]]:
+def pose_plants(machine: Machine, q, direction) -> list[list[StrokePlant]]:
     """The plants of the three cylinders at pose q: one per cylinder, two for ``"both"``
     (``direction`` may also be a (3,) array of directions)."""
     dirs = np.broadcast_to(np.asarray(direction, dtype=object), (3,))
