@@ -293,12 +293,11 @@ def run(
     except BadInput as exc:
         raise _fail(exc) from None
     warned = warning_text(caught)
-    if warned:
-        sys.stderr.write(f"excavsim: warning: {_one_line(warned)}\n")
-    if user is None:
-        margin_warning = _servo_margin_warning(sc)
-        if margin_warning:
-            sys.stderr.write(f"excavsim: warning: {margin_warning}\n")
+    # the servo margin check (the built-in servos only) joins the run's one warning line
+    margin_warning = _servo_margin_warning(sc) if user is None else ""
+    line = "; ".join(w for w in (_one_line(warned) if warned else "", margin_warning) if w)
+    if line:
+        sys.stderr.write(f"excavsim: warning: {line}\n")
     windows = windows_for(sc)  # the scenario's [scoring], else the default rule; None for a step
     m = run_metrics(result, windows)
     m["backend"] = backend.value

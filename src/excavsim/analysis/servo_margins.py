@@ -156,7 +156,8 @@ def pi_response(kp, ki, period: float, omega: np.ndarray) -> np.ndarray:
 
 
 def closed_loop_matrix(plant: StrokePlant, kp: float, ki: float, period: float) -> np.ndarray:
-    """The sampled closed loop's state matrix, state ``(x_k, I_{k-1})`` (reference zero)."""
+    """The sampled closed loop's state matrix, state ``(x_k, I_{k-1})`` (reference zero; without
+    the integral when K_i = 0)."""
     ad, bd, c = zero_order_hold(plant, period)
     n = ad.shape[0]
     m = np.zeros((n + 1, n + 1))
@@ -164,7 +165,7 @@ def closed_loop_matrix(plant: StrokePlant, kp: float, ki: float, period: float) 
     m[:n, n] = ki * bd
     m[n, :n] = -period * c
     m[n, n] = 1.0
-    return m
+    return m if ki != 0.0 else m[:n, :n]  # K_i = 0: the integral is not in the loop
 
 
 def is_stable(plant: StrokePlant, kp: float, ki: float, period: float) -> bool:
