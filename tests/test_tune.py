@@ -1,0 +1,158 @@
+"""Servo design (excavsim.analysis.servo_design) and the tune / margins commands."""
+
+from __future__ import annotations
+
+import csv
+import tomllib
+
+import numpy as np
+import pytest
+
+import excavsim
+from excavsim import cli
+from excavsim.analysis import servo_design as sd
+from excavsim.analysis import servo_margins as sm
+
+
+def invoke(capsys, *args):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(list(args))
+    out = capsys.readouterr()
+    return exc.value.code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def design():
+    return sd.design_servo(excavsim.load_scenario("realistic-levelling"), n_poses=11)
+
+
+def test_design_holds_the_margins_at_every_pose(design):
+    assert design.feasible
+    assert design.margins.holds()
+    assert not design.before.holds()
+    # and on a denser set of poses than it was designed on
+    dense = excavsim.servo_margins(
+        excavsim.load_scenario("realistic-levelling"),
+        n_poses=41,
+        proportional_gain=design.proportional_gain,
+        integral_gain=design.integral_gain,
+    )
+    for j in range(3):
+        _, m = dense.worst(j)
+        assert m.gain_margin_db >= 5.9 and m.phase_margin_deg >= 44.5
+
+
+def test_design_is_at_the_limit_and_uses_the_corner_rule(design):
+    for c in design.cylinders:
+        _, m = design.margins.worst(c.joint)
+        # the optimum sits on a constraint: one margin within the search grid's step of its limit
+        at_limit = m.gain_margin_db < 6.0 + 1.0 or m.phase_margin_deg < 45.0 + 3.0
+        assert at_limit
+        assert c.integral_gain / c.proportional_gain >= 0.99 * m.crossover / sd.CORNER_RATIO
+        # a larger K_p (same corner) loses a margin somewhere
+        scaled = sm.margins_at(
+            excavsim.load_scenario("realistic-levelling").machine,
+            design.margins.poses,
+            design.proportional_gain * np.where(np.arange(3) == c.joint, 1.3, 1.0),
+            design.integral_gain * np.where(np.arange(3) == c.joint, 1.3, 1.0),
+            design.margins.period,
+        )
+        assert not all(row[c.joint].holds() for row in scaled.margins)
+
+
+def test_feedforward_is_a_unit_velocity_feedforward(design):
+    for c in design.cylinders:
+        assert c.feedforward_gain == pytest.approx(
+            1 / (c.integral_gain * c.velocity_gain), rel=1e-3
+        )
+
+
+def test_tuned_scenario_changes_only_the_servo_gains(design):
+    base = excavsim.load_scenario("realistic-levelling")
+    tuned = sd.tuned_scenario(base, design)
+    np.testing.assert_allclose(tuned.controller.servo.proportional_gain, design.proportional_gain)
+    np.testing.assert_allclose(tuned.controller.servo.integral_gain, design.integral_gain)
+    np.testing.assert_allclose(tuned.controller.servo.feedforward_gain, design.feedforward_gain)
+    for key in ("proportional_gain", "integral_gain", "feedforward_gain"):
+        assert "designed by excavsim tune" in tuned.sources[f"controller.servo.{key}"]
+    a, b = tomllib.loads(base.source), tomllib.loads(tuned.source)
+    for key in ("proportional_gain", "integral_gain", "feedforward_gain"):
+        del a["controller"]["servo"][key], b["controller"]["servo"][key]
+    assert a == b
+
+
+def test_with_source_refuses_what_is_not_a_quantity():
+    s = excavsim.load_scenario("step-arm")
+    with pytest.raises(excavsim.ScenarioError, match="unknown key"):
+        s.with_source("controller.servo.nope", "x")
+    with pytest.raises(excavsim.ScenarioError, match="not a quantity"):
+        s.with_source("controller.servo", "x")
+    assert s.with_source("timing.duration", "mine").sources["timing.duration"] == "mine"
+
+
+def test_stroke_step_design_keeps_still_cylinders_feedforward():
+    s = excavsim.load_scenario("step-arm")
+    d = sd.design_servo(s)
+    assert d.feasible and d.margins.holds()
+    sv = s.controller.servo
+    for j in (0, 2):  # holding: the same K_i K_ff
+        c = d.cylinders[j]
+        assert c.integral_gain * c.feedforward_gain == pytest.approx(
+            sv.integral_gain[j] * sv.feedforward_gain[j], rel=1e-3
+        )
+
+
+def test_infeasible_margins_are_reported_and_gains_kept():
+    s = excavsim.load_scenario("step-arm")
+    d = sd.design_servo(s, phase_margin_deg=89.0)
+    assert not d.feasible
+    c = d.cylinders[1]
+    assert not c.feasible and "no single K_p, K_i" in c.reason
+    assert c.proportional_gain == s.controller.servo.proportional_gain[1]
+
+
+def test_cli_margins_writes_table_and_figure(capsys, tmp_path):
+    code, out, err = invoke(
+        capsys, "margins", "realistic-levelling", "-o", str(tmp_path), "--poses", "6"
+    )
+    assert code in (0, None), err
+    assert "do NOT hold" in out
+    rows = list(csv.DictReader((tmp_path / "margins.csv").open()))
+    assert len(rows) == 18 and {r["cylinder"] for r in rows} == {"boom", "arm", "bucket"}
+    assert (tmp_path / "margins.png").stat().st_size > 10_000
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_cli_tune_writes_a_scenario_that_holds(capsys, tmp_path):
+    target = tmp_path / "tuned.toml"
+    code, out, err = invoke(capsys, "tune", "step-arm", "--out", str(target))
+    assert code in (0, None), err
+    assert "designed gains" in out and str(target) in out
+    tuned = excavsim.load_scenario(target)
+    assert excavsim.servo_margins(tuned).holds()
+    code, out, err = invoke(capsys, "margins", str(target), "-o", str(tmp_path / "m"))
+    assert "hold at every pose" in out and "NOT" not in out
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("tune", "no-such-scenario"),
+        ("margins", "no-such-scenario"),
+        ("margins", "step-arm", "--poses", "1"),
+    ],
+)
+def test_cli_bad_input_exits_2_on_one_line(capsys, tmp_path, monkeypatch, args):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = invoke(capsys, *args)
+    assert code == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("excavsim: error: ")
+    assert not list(tmp_path.iterdir())
+
+
+def test_run_warns_once_about_the_margins(capsys, tmp_path):
+    code, _, err = invoke(capsys, "run", "step-arm", "--no-figure", "-o", str(tmp_path))
+    warning = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
+    assert len(warning) == 1 and "stroke servo below GM 6 dB / PM 45 deg" in warning[0]
+    assert "arm" in warning[0]
