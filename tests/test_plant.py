@@ -36,13 +36,22 @@ def _random_state(machine, rng):
     return x
 
 
-@pytest.mark.parametrize("meter_out", [None, [0.5, 0.35, 0.8]], ids=["symmetric", "meter-out"])
-def test_core_derivative_equals_reference(machine, meter_out):
+PUMP_FLOW = 240e-3 / 60.0  # the 13-14 t class example of data/machines/paper.toml [m^3/s]
+
+
+@pytest.mark.parametrize(
+    ("meter_out", "pump_flow"),
+    [(None, 0.0), ([0.5, 0.35, 0.8], 0.0), (None, PUMP_FLOW), ([0.5, 0.35, 0.8], PUMP_FLOW)],
+    ids=["symmetric", "meter-out", "pump", "meter-out-pump"],
+)
+def test_core_derivative_equals_reference(machine, meter_out, pump_flow):
     if meter_out is not None:
         machine = machine.replace(meter_out_ratio=meter_out)
+    machine = machine.replace(pump_flow=pump_flow)
     rng = np.random.default_rng(7)
     P = plant.compiled_params(machine)
     E = compiled_plant.free_space()
+    shared = 0
     for _ in range(200):
         x = _random_state(machine, rng)
         u = rng.uniform(-12.0, 12.0, 3)
@@ -51,6 +60,34 @@ def test_core_derivative_equals_reference(machine, meter_out):
         compiled_plant.derivative(P, E, x, u, 0.0, np.zeros(2), np.zeros(2), fast)
         scale = np.maximum(np.abs(ref), 1e-6)
         assert np.max(np.abs(fast - ref) / scale) < 1e-11
+        shared += compiled_plant.flow_share(P, x) < 1.0
+    assert (shared > 20) == (pump_flow > 0.0)  # the limit acts on many of the random states
+
+
+def test_flow_limit_changes_the_pressure_rates_only_above_it(machine):
+    """Below Q_max the limited plant's derivative is the ideal source's, bit for bit; above it
+    the pressure rates change and nothing else does."""
+    limited = machine.replace(pump_flow=PUMP_FLOW)
+    rng = np.random.default_rng(3)
+    E = compiled_plant.free_space()
+    seen = {True: 0, False: 0}
+    for _ in range(100):
+        x = _random_state(machine, rng)
+        u = rng.uniform(-12.0, 12.0, 3)
+        out = []
+        for m in (machine, limited):
+            dx = np.zeros(18)
+            compiled_plant.derivative(
+                plant.compiled_params(m), E, x, u, 0.0, np.zeros(2), np.zeros(2), dx
+            )
+            out.append(dx)
+        above = compiled_plant.supply_demand(plant.compiled_params(machine), x) > PUMP_FLOW
+        seen[bool(above)] += 1
+        pressures = np.r_[plant.P_HEAD, plant.P_ROD]
+        others = np.setdiff1d(np.arange(18), pressures)
+        assert np.array_equal(out[0][others], out[1][others])
+        assert np.array_equal(out[0][pressures], out[1][pressures]) != above
+    assert min(seen.values()) > 10
 
 
 def _varying_command(machine, x0):
@@ -77,6 +114,29 @@ def test_compiled_run_equals_reference_run(machine):
         assert np.max(np.abs(a - b)) <= 1e-10 * scale, name
     # the run really moved
     assert np.ptp(fast["stroke_arm"]) > 0.01
+
+
+def test_compiled_run_equals_reference_run_with_a_flow_limit(machine):
+    """The same with a pump flow limit that the run reaches: the supply flow stays at Q_max."""
+    x0 = plant.holding_state(machine, Q_TASK)
+    hold = plant.holding_command(machine, x0)
+    limited = machine.replace(pump_flow=60e-3 / 60.0)  # 60 L/min
+
+    def u(t):
+        return hold + np.array([3.0 * math.sin(2.0 * t), -4.0 * math.sin(3.0 * t), 2.0])
+
+    fast = simulate_open_loop(limited, u, 1.0, initial_state=x0)
+    slow = simulate_open_loop(limited, u, 1.0, initial_state=x0, backend=Backend.REFERENCE)
+    for name in fast.names():
+        a, b = fast[name], slow[name]
+        scale = max(1.0, float(np.max(np.abs(b))))
+        assert np.max(np.abs(a - b)) <= 1e-10 * scale, name
+    assert np.max(fast["supply_flow"]) <= limited.pump_flow * (1 + 1e-12)
+    assert np.mean(fast["flow_share"] < 1.0) > 0.2
+    assert fast.units["supply_flow"] == "m^3/s" and fast.units["supply_power"] == "W"
+    ideal = simulate_open_loop(machine, u, 1.0, initial_state=x0)
+    assert np.max(ideal["supply_flow"]) > 1.5 * limited.pump_flow
+    assert np.all(ideal["flow_share"] == 1.0)
 
 
 def _final_state(machine, x0, u, duration, plant_step):

@@ -36,7 +36,10 @@ from excavsim.model.environment import (
 from excavsim.model.hydraulic_laws import (
     chamber_volume_law,
     cylinder_force_law,
+    flow_sharing_law,
+    meter_in_flow_law,
     pressure_rate_law,
+    shared_flow_law,
     spool_acceleration_law,
     valve_flow_law,
 )
@@ -99,6 +102,7 @@ FB_DIFF2 = PLANT_PARAMS.offset("fourbar_length_difference2")  # l_MN^2 - l_KN^2
 FB_LMN2 = PLANT_PARAMS.offset("fourbar_rocker_length2")  # l_MN^2
 INV_FRICTION_VELOCITY = PLANT_PARAMS.offset("inverse_friction_velocity")
 METER_OUT_RATIO = PLANT_PARAMS.offset("meter_out_ratio")
+PUMP_FLOW = PLANT_PARAMS.offset("pump_flow")
 N_PARAMS = PLANT_PARAMS.size
 
 # Offsets into the plant state x (model.plant_state.PLANT_STATE), 3 slots each.
@@ -269,11 +273,43 @@ def _triangle(P, i, cos_theta, sin_theta):
 
 
 @inline_kernel
-def _cylinder(P, i, length, xpd, x, u, dx):
+def _valve_flows(P, i, x):
+    """Port flows (q1 into the head, q2 out of the rod) [m^3/s] of valve i at state ``x``, at the
+    supply pressure p_s (before flow sharing): the critical-centre four-way valve, spool saturated
+    at +-1 (docs/basis.md §1.3)."""
+    return valve_flow_law(
+        min(max(x[X_SPOOL + i], -1.0), 1.0), P[VALVE_COEFF + i], P[METER_OUT_RATIO + i],
+        P[P_SUPPLY], P[P_TANK], x[X_P_HEAD + i], x[X_P_ROD + i], P[P_LIN],
+    )  # fmt: skip
+
+
+@inline_kernel
+def supply_demand(P, x):
+    """The flow the three valves demand from the supply at p_s [m^3/s]: the sum of their positive
+    meter-in flows (:func:`meter_in_flow_law`)."""
+    demand = 0.0
+    for i in range(3):
+        q1, q2 = _valve_flows(P, i, x)
+        demand += max(meter_in_flow_law(x[X_SPOOL + i], q1, q2), 0.0)
+    return demand
+
+
+@inline_kernel
+def flow_share(P, x):
+    """The flow-sharing factor of state ``x`` (:func:`flow_sharing_law`); exactly 1 without a
+    pump flow limit (``pump_flow`` = 0), which then costs nothing."""
+    if P[PUMP_FLOW] == 0.0:
+        return 1.0
+    return flow_sharing_law(P[PUMP_FLOW], supply_demand(P, x))
+
+
+@inline_kernel
+def _cylinder(P, i, length, xpd, x, u, dx, share):
     """Valve, chambers and spool of cylinder i: writes their rates into ``dx``, returns the force.
 
-    ``length`` is the pin-to-pin length [m], ``xpd`` the stroke rate [m/s]; returns the cylinder
-    force [N] (Eq. 9 with K_s = 0).
+    ``length`` is the pin-to-pin length [m], ``xpd`` the stroke rate [m/s], ``share`` the
+    flow-sharing factor of the meter-in flows (:func:`flow_share`); returns the cylinder force [N]
+    (Eq. 9 with K_s = 0).
     """
     xp = length - P[LENGTH_MIN + i]
     p1 = x[X_P_HEAD + i]
@@ -281,11 +317,10 @@ def _cylinder(P, i, length, xpd, x, u, dx):
     xv = x[X_SPOOL + i]
     a1 = P[AREA_HEAD + i]
     a2 = P[AREA_ROD + i]
-    # critical-centre four-way valve, spool saturated at +-1 (docs/basis.md §1.3)
-    q1, q2 = valve_flow_law(
-        min(max(xv, -1.0), 1.0), P[VALVE_COEFF + i], P[METER_OUT_RATIO + i], P[P_SUPPLY],
-        P[P_TANK], p1, p2, P[P_LIN],
-    )  # fmt: skip
+    # critical-centre four-way valve, spool saturated at +-1 (docs/basis.md §1.3), its meter-in
+    # flow scaled when the pump cannot deliver the demand (flow sharing)
+    q1, q2 = _valve_flows(P, i, x)
+    q1, q2 = shared_flow_law(xv, q1, q2, share)
     v1, v2 = chamber_volume_law(P[V01 + i], P[V02 + i], a1, a2, P[STROKE_MAX + i], xp)
     dx[X_P_HEAD + i], dx[X_P_ROD + i] = pressure_rate_law(
         P[BETA], v1, v2, a1, a2, P[LEAKAGE + i], P[P_MIN], xpd, p1, p2, q1, q2
@@ -357,9 +392,10 @@ def derivative_with(P, E, kx, ky, bx, by, s1, co1, s2, co2, s3, co3, x, u, xe, x
     len_0, r0 = _triangle(P, 0, co1, s1)
     len_1, r1 = _triangle(P, 1, cq2, sq2)
     len_2, r2 = bucket_length_and_arm(P, cq3, sq3)
-    tau1 = r0 * _cylinder(P, 0, len_0, r0 * w1, x, u, dx)
-    tau2 = r1 * _cylinder(P, 1, len_1, r1 * w2, x, u, dx)
-    tau3 = r2 * _cylinder(P, 2, len_2, r2 * w3, x, u, dx)
+    share = flow_share(P, x)  # the pump's flow limit couples the three valves
+    tau1 = r0 * _cylinder(P, 0, len_0, r0 * w1, x, u, dx, share)
+    tau2 = r1 * _cylinder(P, 1, len_1, r1 * w2, x, u, dx, share)
+    tau3 = r2 * _cylinder(P, 2, len_2, r2 * w3, x, u, dx, share)
     a1, a2, a3 = rigid_acceleration(
         P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
     )
@@ -541,6 +577,19 @@ def measure(P, x, length, arm, strokes, stroke_rates):
         strokes[i] = length[i] - P[LENGTH_MIN + i]
         stroke_rates[i] = arm[i] * x[X_THETA_DOT + i]
     return _tip_state(P, x)
+
+
+@kernel
+def supply_outputs(P, states, flow, share):
+    """For a record of states (N, 18): the flow the supply delivers [m^3/s] (the valves' positive
+    meter-in flows after flow sharing, min(demand, Q_max)) and the flow-sharing factor [-], into
+    ``flow`` and ``share`` (N,)."""
+    for k in range(states.shape[0]):
+        x = states[k]
+        demand = supply_demand(P, x)
+        factor = flow_share(P, x)
+        flow[k] = demand * factor
+        share[k] = factor
 
 
 @kernel

@@ -1,6 +1,7 @@
 """The hydraulic laws of one cylinder, written once: the valve (Eq. 6 before linearising, docs/basis.md
 §1.3), the chambers (Eq. 7, §1.2), the spool (Eqs. 5, 10) and the cylinder force with friction
-(Eq. 9, §1.5).
+(Eq. 9, §1.5); and the one law that couples the cylinders, the flow-limited pump with flow
+sharing [A] (docs/parts/hydraulics_environment.md, "Supply").
 
 Scalar kernels (:mod:`excavsim.model.kernel`, inlined into their callers): the compiled plant core
 evaluates them in its derivative, and the numpy functions of :mod:`excavsim.model.hydraulics`
@@ -35,6 +36,37 @@ def valve_flow_law(spool, kv, ratio, ps, pt, p1, p2, p_lin):
     else:
         q1 = ratio * kv * spool * orifice_law(p1 - pt, p_lin)
         q2 = kv * spool * orifice_law(ps - p2, p_lin)
+    return q1, q2
+
+
+@inline_kernel
+def meter_in_flow_law(spool, q1, q2):
+    """Flow one valve draws from the supply [m^3/s]: through the meter-in edge, into the head (q1)
+    when ``spool >= 0``, into the rod (-q2) otherwise; negative where the chamber is above supply
+    (back-flow)."""
+    return q1 if spool >= 0.0 else -q2
+
+
+@inline_kernel
+def flow_sharing_law(pump_flow, demand):
+    """Factor [-] that scales every valve's meter-in flow: 1 while the ``demand`` (the sum of the
+    valves' positive meter-in flows at p_s [m^3/s]) is within the pump's rated flow ``pump_flow``
+    Q_max [m^3/s], Q_max / demand above it (flow sharing); ``pump_flow = 0`` is no limit."""
+    if pump_flow > 0.0 and demand > pump_flow:
+        return pump_flow / demand
+    return 1.0
+
+
+@inline_kernel
+def shared_flow_law(spool, q1, q2, factor):
+    """The port flows (q1, q2) of :func:`valve_flow_law` with the meter-in flow scaled by the
+    flow-sharing ``factor`` (a back-flow into the supply, and the meter-out edge, unchanged)."""
+    if factor != 1.0:
+        if spool >= 0.0:
+            if q1 > 0.0:
+                q1 = q1 * factor
+        elif q2 < 0.0:
+            q2 = q2 * factor
     return q1, q2
 
 

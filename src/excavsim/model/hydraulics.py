@@ -39,8 +39,11 @@ from excavsim.model import dynamics, linkage
 from excavsim.model.hydraulic_laws import (
     chamber_volume_law,
     cylinder_force_law,
+    flow_sharing_law,
+    meter_in_flow_law,
     orifice_law,
     pressure_rate_law,
+    shared_flow_law,
     spool_acceleration_law,
     valve_flow_law,
 )
@@ -122,6 +125,41 @@ def valve_flows(machine: Machine, spool, p1, p2):
         p2,
         machine.orifice_smoothing_pressure,
     )
+
+
+def supply_flows(machine: Machine, spool, q1, q2):
+    """The pump's flow limit with flow sharing [A] (docs/parts/hydraulics_environment.md, "Supply").
+
+    The valves of :func:`valve_flows` demand the sum of their positive meter-in flows (the edge
+    from supply: q1 for a spool >= 0, -q2 otherwise) at p_s. Up to the pump's rated flow
+    ``pump_flow`` Q_max the supply is the ideal pressure source; above it every meter-in flow is
+    scaled by Q_max / demand, as the compensators of a flow-sharing valve do when the pump
+    saturates. ``pump_flow = 0`` is no limit (the flows come back unchanged).
+
+    Parameters
+    ----------
+    machine : Machine
+        Uses ``pump_flow`` Q_max.
+    spool : array_like, shape (3,)
+        Normalised spool positions x_v [-] (their sign picks the meter-in edge).
+    q1, q2 : array_like, shape (3,)
+        Port flows of :func:`valve_flows` [m^3/s].
+
+    Returns
+    -------
+    q1, q2 : numpy.ndarray, shape (3,)
+        The port flows after flow sharing [m^3/s].
+    demand : float
+        The valves' demand at p_s [m^3/s]; the supply delivers min(demand, Q_max).
+    """
+    spool, q1, q2 = (np.asarray(a, dtype=float) for a in (spool, q1, q2))
+    meter_in = _per_element(meter_in_flow_law, spool, q1, q2)
+    demand = float(np.sum(np.maximum(meter_in, 0.0)))
+    if machine.pump_flow == 0.0:  # the ideal pressure source
+        return q1, q2, demand
+    share = flow_sharing_law(machine.pump_flow, demand)
+    shared_q1, shared_q2 = _per_element(shared_flow_law, spool, q1, q2, share)
+    return shared_q1, shared_q2, demand
 
 
 def spool_acceleration(machine: Machine, spool, spool_rate, u):

@@ -123,6 +123,18 @@ FIELDS: Mapping[str, FieldSpec] = MappingProxyType(
             "hydraulics", "minimum_pressure", "pressure", _P, "p_min, the chamber-pressure floor"
         ),
         "max_command": _spec("hydraulics", "max_command", "voltage", _P, "u_max"),
+        "pump_flow": _spec(
+            "hydraulics",
+            "pump_flow",
+            "flow",
+            _N,
+            "Q_max, the pump's rated flow: above it the valves' meter-in flows are scaled down "
+            "together (flow sharing); 0 is no limit; optional",
+            default=(
+                0.0,
+                "[A] no flow limit: the ideal constant-pressure supply p_s of docs/basis.md §1",
+            ),
+        ),
         "link_length": _spec("joint", "link_length", "length", _P, "l_i (Eq. 2)"),
         "link_mass": _spec("joint", "mass", "mass", _P, "m_i"),
         "com_distance": _spec(
@@ -284,6 +296,8 @@ class Machine:
     fourbar_crank_angle: float  # phi_K [rad]
     fourbar_link_length: float  # l_KN [m]
     fourbar_rocker_length: float  # l_MN [m]
+    # supply: the pump's rated flow Q_max [m^3/s]; 0 is no limit (the ideal pressure source)
+    pump_flow: float = 0.0
     sources: Mapping[str, str] = field(default_factory=dict, repr=False)
     # derived
     area_head: np.ndarray = field(init=False)  # (3,) A1 = n pi D_h^2 / 4 [m^2]

@@ -15,7 +15,8 @@ slice  quantity                 unit
 
 Strokes and stroke rates are algebraic (rigid links): x_p = L(theta) - L_min, xdot_p = r theta dot.
 The equations: rigid-body dynamics (Eq. 3), cylinder force (Eq. 9), two-chamber continuity (Eq. 7
-in two-chamber form), critical-centre valve, spool (Eqs. 5, 10), contact (Eq. 24).
+in two-chamber form), critical-centre valve, the supply (a flow-limited pump with flow sharing, or
+the ideal pressure source), spool (Eqs. 5, 10), contact (Eq. 24).
 
 Two implementations of the same derivative: :func:`derivative` composes the readable model
 modules (kinematics, dynamics, linkage, hydraulics); :mod:`excavsim.model.compiled_plant` is the scalar numba
@@ -89,6 +90,7 @@ def derivative(
     r = linkage.moment_arm(machine, q)
     xp_dot = r * qd
     q1, q2 = hydraulics.valve_flows(machine, spool, p1, p2)
+    q1, q2, _ = hydraulics.supply_flows(machine, spool, q1, q2)  # the pump's flow limit
     dp1, dp2 = hydraulics.pressure_rates(machine, x_p, xp_dot, p1, p2, q1, q2)
     tau = r * hydraulics.cylinder_force(machine, p1, p2, xp_dot)  # virtual work: tau = r F
     tip_force = np.zeros(2)

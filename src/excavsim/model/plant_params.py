@@ -97,6 +97,7 @@ PLANT_PARAMS = Layout(
         Field("fourbar_rocker_length2", 1, "m^2", "l_MN^2"),
         Field("inverse_friction_velocity", 3, "s/m", "1 / v_s (Eq. 9)"),
         Field("meter_out_ratio", 3, "-", "r, meter-out edge's K_v over the meter-in edge's"),
+        Field("pump_flow", 1, "m^3/s", "Q_max, the pump's rated flow; 0: no limit (ideal p_s)"),
     ),
 )
 
@@ -170,6 +171,7 @@ def plant_values(
         "fourbar_rocker_length2": f.fourbar_rocker_length**2,
         "inverse_friction_velocity": 1.0 / np.asarray(f.friction_velocity),
         "meter_out_ratio": f.meter_out_ratio,
+        "pump_flow": f.pump_flow,
     }
 
 

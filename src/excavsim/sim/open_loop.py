@@ -111,7 +111,12 @@ def simulate_open_loop(
         signals=signals,
         units=units,
         stop=stop,
-        meta={"plant_step": plant_step, "control_period": control_period, "backend": backend.value},
+        meta={
+            "plant_step": plant_step,
+            "control_period": control_period,
+            "backend": backend.value,
+            "minimum_pressure": machine.minimum_pressure,  # the chamber-pressure floor [Pa]
+        },
     )
 
 
@@ -157,6 +162,7 @@ def plant_signals(
     machine: Machine, states: np.ndarray, commands: np.ndarray, contact, t, env_position
 ):
     """Named signals (and their units) computed from a record of plant states (N, 18)."""
+    states = np.ascontiguousarray(states)
     n = states.shape[0]
     strokes = np.empty((n, 3))
     stroke_rates = np.empty((n, 3))
@@ -186,6 +192,12 @@ def plant_signals(
         for name in ("p_head", "p_rod", "spool", "spool_rate"):
             add(f"{name}_{j}", PLANT_STATE.view(states, name)[:, i], state_units[f"{name}_{j}"])
         add(f"u_{j}", commands[:, i], "V")
+    flow = np.empty(n)
+    share = np.empty(n)
+    compiled_plant.supply_outputs(plant.compiled_params(machine), states, flow, share)
+    add("supply_flow", flow, "m^3/s")  # what the pump delivers, min(demand, Q_max)
+    add("supply_power", machine.supply_pressure * flow, "W")  # its hydraulic power p_s Q
+    add("flow_share", share, "-")  # 1 unless the pump's flow limit scales the meter-in flows
     add("tip_x", tip[:, 0], "m")
     add("tip_y", tip[:, 1], "m")
     add("tip_gamma", tip[:, 2], "rad")
