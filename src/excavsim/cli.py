@@ -267,7 +267,7 @@ def run(
     """Run one scenario; write its signals, metrics.json and overview.png; print the key metrics."""
     from dataclasses import asdict
 
-    from excavsim.analysis.scoring import run_metrics, windows_for
+    from excavsim.analysis.scoring import floor_warnings, run_metrics, windows_for
     from excavsim.config.scenario import load_scenario
     from excavsim.config.user_code import load_contact, load_controller
     from excavsim.files.jsonable import jsonable
@@ -295,6 +295,8 @@ def run(
         sys.stderr.write(f"excavsim: warning: {_one_line(warned)}\n")
     windows = windows_for(sc)  # the scenario's [scoring], else the default rule; None for a step
     m = run_metrics(result, windows)
+    for line in floor_warnings(m):  # a warning, not an error: the results stand
+        sys.stderr.write(f"excavsim: warning: {line}\n")
     m["backend"] = backend.value
     m["controller"] = result.meta.get("controller", "built-in")
     m["settings"] = list(settings or [])

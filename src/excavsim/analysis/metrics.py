@@ -232,3 +232,23 @@ def step_response_metrics(
         settling_time(t, response, final_value, step, 0.05, step_time),
         overshoot(np.asarray(response)[after], initial_value, final_value),
     )
+
+
+def fraction_at_floor(t, pressure, floor, tolerance):
+    """Time fraction [-] of the record a chamber pressure spends at its floor, p <= floor + tolerance.
+
+    Parameters
+    ----------
+    t : (N,) time [s]
+    pressure : (N,) or (N, k) chamber pressures [Pa]
+    floor : p_min [Pa], the model's chamber-pressure floor
+    tolerance : [Pa] above the floor that still counts as at it (the integrator leaves a floored
+        pressure a little below or at p_min, docs/parts/hydraulics_environment.md)
+
+    Returns
+    -------
+    float or (k,) in [0, 1]; a time average of the indicator (trapezoidal rule, as every average
+    here); 0 for a record of one sample above the floor.
+    """
+    t, p = _windowed(t, pressure, None)
+    return _time_mean(t, (p <= floor + tolerance).astype(float))

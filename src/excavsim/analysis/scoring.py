@@ -251,10 +251,60 @@ def step_metrics(result: Result, joint: str | None = None) -> dict:
 
 def run_metrics(result: Result, windows: Windows | None = None) -> dict:
     """:func:`levelling_metrics` for a Cartesian run, :func:`step_metrics` for a stroke step (which
-    has no windows); ``windows`` None: the run's own (:func:`windows_of`)."""
+    has no windows); ``windows`` None: the run's own (:func:`windows_of`). Both with the time at
+    the chamber-pressure floor (:func:`pressure_floor_metrics`) of a record that says its floor."""
     if "contour_error" in result.signals:
-        return levelling_metrics(result, windows)
-    return step_metrics(result)
+        out = levelling_metrics(result, windows)
+    else:
+        out = step_metrics(result)
+    out.update(pressure_floor_metrics(result))
+    return out
+
+
+#: A chamber pressure within this of the floor p_min counts as at it [Pa] (0.1 bar): a floored
+#: pressure sits at p_min or just below it (an RK4 stage can step below before the clip acts; the
+#: paper machine's runs reach 0.5-1.0 bar at p_min = 1 bar), and one that leaves the floor rises at
+#: beta/V Q ~ 1e9 Pa / 2 L x 0.1 L/s = 5e7 Pa/s, so it crosses 0.1 bar in ~0.2 ms, well within one
+#: 4-ms record tick: a chamber passing through the band is counted on at most one sample.
+FLOOR_TOLERANCE = 1e4
+#: A chamber at the floor for more than this share of the run gets a warning [%] (issue 9).
+FLOOR_WARNING_PCT = 5.0
+
+
+def pressure_floor_metrics(result: Result) -> dict:
+    """The share of the run [%] each chamber spends at the pressure floor p_min (within
+    :data:`FLOOR_TOLERANCE`), as ``pressure_floor_pct`` {joint: {"head", "rod"}}, with
+    ``pressure_floor_bar`` and ``pressure_floor_tolerance_bar``; {} for a record that does not say
+    its floor (``meta["minimum_pressure"]``, set by the simulations) or is empty."""
+    floor = result.meta.get("minimum_pressure")
+    if floor is None or len(result.t) == 0:
+        return {}
+    t = result.t
+
+    def share(joint: str, chamber: str) -> float:
+        pressure = result[f"p_{chamber}_{joint}"]
+        return 100.0 * float(metrics.fraction_at_floor(t, pressure, floor, FLOOR_TOLERANCE))
+
+    return {
+        "pressure_floor_bar": floor / 1e5,
+        "pressure_floor_tolerance_bar": FLOOR_TOLERANCE / 1e5,
+        "pressure_floor_pct": {j: {c: share(j, c) for c in ("head", "rod")} for j in JOINTS},
+    }
+
+
+def floor_warnings(run: dict) -> list[str]:
+    """One line per chamber at the pressure floor for more than :data:`FLOOR_WARNING_PCT` of the
+    run, from the metrics of :func:`run_metrics` (none when they have no floor block)."""
+    shares = run.get("pressure_floor_pct") or {}
+    return [
+        f"{joint} cylinder {chamber} chamber at the pressure floor "
+        f"({run['pressure_floor_bar']:g} bar) for {pct:.1f} % of the run (more than "
+        f"{FLOOR_WARNING_PCT:g} %): the model's cavitation floor is acting, oil volume appears "
+        "there (docs/parts/hydraulics_environment.md)"
+        for joint, chambers in shares.items()
+        for chamber, pct in chambers.items()
+        if pct > FLOOR_WARNING_PCT
+    ]
 
 
 def force_axis_verdicts(mean_error, rms_error, desired_force) -> list[bool]:

@@ -206,5 +206,6 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
             "plant_step": setup.params.plant_step,
             "control_period": setup.params.period,
             "backend": backend.value,
+            "minimum_pressure": m.minimum_pressure,  # the chamber-pressure floor [Pa]
         },
     )

@@ -1,0 +1,106 @@
+"""The chamber-pressure floor reported (issue 9, item 4): the share of the run each chamber sits at
+p_min in the metrics, and one warning line per chamber above 5 % from `excavsim run` (the results
+unchanged)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from excavsim import cli
+from excavsim.analysis import metrics
+from excavsim.analysis.scoring import (
+    FLOOR_TOLERANCE,
+    FLOOR_WARNING_PCT,
+    floor_warnings,
+    pressure_floor_metrics,
+    run_metrics,
+)
+from excavsim.config.scenario import load_scenario
+from excavsim.model.joints import JOINTS
+from excavsim.sim.result import Result
+from excavsim.sim.simulate import simulate
+
+P_MIN = 1e5
+
+
+def test_fraction_at_floor_is_a_time_share_within_the_tolerance():
+    t = np.linspace(0.0, 10.0, 1001)
+    p = np.where((t >= 2.0) & (t < 3.0), P_MIN - 300.0, 50e5)  # 1 s just below the floor
+    assert metrics.fraction_at_floor(t, p, P_MIN, FLOOR_TOLERANCE) == pytest.approx(0.1, abs=2e-3)
+    # within the tolerance counts, above it does not
+    assert (
+        metrics.fraction_at_floor(
+            t, np.full_like(t, P_MIN + 0.9 * FLOOR_TOLERANCE), P_MIN, FLOOR_TOLERANCE
+        )
+        == 1.0
+    )
+    assert (
+        metrics.fraction_at_floor(
+            t, np.full_like(t, P_MIN + 1.1 * FLOOR_TOLERANCE), P_MIN, FLOOR_TOLERANCE
+        )
+        == 0.0
+    )
+
+
+def _record(floored: dict[str, float]) -> Result:
+    """A 10-s record whose chambers (``"arm_head"``: share [-]) sit at the floor from t = 0."""
+    t = np.arange(2501) * 4e-3
+    signals = {}
+    for j in JOINTS:
+        for c in ("head", "rod"):
+            share = floored.get(f"{j}_{c}", 0.0)
+            signals[f"p_{c}_{j}"] = np.where(t < share * t[-1], P_MIN, 80e5)
+    return Result(
+        t=t, signals=signals, units={n: "Pa" for n in signals}, meta={"minimum_pressure": P_MIN}
+    )
+
+
+def test_the_metrics_give_each_chamber_its_share_and_warn_above_five_percent():
+    r = _record({"arm_head": 0.2, "bucket_rod": 0.04})
+    m = pressure_floor_metrics(r)
+    assert m["pressure_floor_bar"] == 1.0 and m["pressure_floor_tolerance_bar"] == 0.1
+    pct = m["pressure_floor_pct"]
+    assert set(pct) == set(JOINTS) and all(set(v) == {"head", "rod"} for v in pct.values())
+    assert pct["arm"]["head"] == pytest.approx(20.0, abs=0.1)
+    assert pct["bucket"]["rod"] == pytest.approx(4.0, abs=0.1)
+    assert pct["boom"]["head"] == pct["boom"]["rod"] == pct["arm"]["rod"] == 0.0
+    (line,) = floor_warnings(m)  # 4 % is below the 5 % of the issue
+    assert FLOOR_WARNING_PCT == 5.0
+    assert line.startswith("arm cylinder head chamber at the pressure floor (1 bar) for 20.0 %")
+
+
+def test_a_record_without_its_floor_has_no_floor_metrics():
+    r = _record({})
+    assert pressure_floor_metrics(Result(t=r.t, signals=r.signals, units=r.units)) == {}
+    assert floor_warnings({}) == []
+
+
+def test_a_simulation_reports_its_floor():
+    """paper-levelling: the arm's head chamber sits at the floor while the arm retracts under its
+    over-running load (t = 6.8-7.8 s and 9.3-9.6 s), 10 % of the run; no other chamber does."""
+    result = simulate(load_scenario("paper-levelling"))
+    m = result.metrics()
+    assert m == run_metrics(result)
+    pct = m["pressure_floor_pct"]
+    assert 5.0 < pct["arm"]["head"] < 15.0
+    assert all(
+        pct[j][c] == 0.0 for j in JOINTS for c in ("head", "rod") if (j, c) != ("arm", "head")
+    )
+    floored = result["p_head_arm"] <= P_MIN + FLOOR_TOLERANCE
+    assert np.min(result["p_head_arm"]) > P_MIN - FLOOR_TOLERANCE  # at or just below p_min
+    assert np.all(np.diff(np.flatnonzero(floored))[:10] == 1)  # contiguous: it sits there
+
+
+def test_run_prints_one_warning_line_per_floored_chamber(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["run", "paper-levelling", "--no-figure", "-o", str(tmp_path)])
+    assert exc.value.code == 0
+    err = capsys.readouterr().err
+    warned = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
+    assert len(warned) == 1 and "arm cylinder head chamber at the pressure floor" in warned[0]
+    written = json.loads((tmp_path / "metrics.json").read_text())
+    assert written["pressure_floor_pct"]["arm"]["head"] > FLOOR_WARNING_PCT
+    assert written["complete"] is True  # a warning, not a stop
