@@ -637,3 +637,50 @@ def test_meter_out_ratio_is_optional_and_positive():
     data["arm"]["meter_out_ratio"] = {"value": 0.0, "unit": "-", "source": "test"}
     with pytest.raises(MachineError, match="arm.meter_out_ratio: must be positive"):
         Machine.from_dict(data)
+
+
+# ------------------------------------------------------------------- supply: pump flow limit
+@settings(max_examples=200, deadline=None)
+@given(
+    spool=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3),
+    p1=st.lists(st.floats(1e5, 300e5), min_size=3, max_size=3),
+    p2=st.lists(st.floats(1e5, 300e5), min_size=3, max_size=3),
+    pump_lpm=st.floats(20.0, 400.0),
+)
+def test_flow_sharing_delivers_at_most_the_rated_flow(spool, p1, p2, pump_lpm):
+    """Above Q_max the meter-in flows are scaled together so that they sum to Q_max; the
+    meter-out edges and any back-flow into the supply are untouched; below Q_max (and with no
+    limit, pump_flow = 0) nothing changes, bit for bit."""
+    from excavsim.model.hydraulic_laws import meter_in_flow_law
+    from excavsim.model.hydraulics import supply_flows
+
+    paper = Machine.load("paper")
+    limited = paper.replace(pump_flow=pump_lpm / 6e4)
+    spool, p1, p2 = np.array(spool), np.array(p1), np.array(p2)
+    q1, q2 = valve_flows(paper, spool, p1, p2)
+    same1, same2, demand = supply_flows(paper, spool, q1, q2)
+    assert np.array_equal(same1, q1) and np.array_equal(same2, q2)
+    s1, s2, demand_limited = supply_flows(limited, spool, q1, q2)
+    assert demand_limited == demand
+    meter_in = np.array([meter_in_flow_law(*a) for a in zip(spool, s1, s2, strict=True)])
+    before = np.array([meter_in_flow_law(*a) for a in zip(spool, q1, q2, strict=True)])
+    meter_out_same = np.where(spool >= 0.0, s2 == q2, s1 == q1)
+    assert np.all(meter_out_same)
+    assert np.all(meter_in[before <= 0.0] == before[before <= 0.0])  # back-flow untouched
+    delivered = np.sum(np.maximum(meter_in, 0.0))
+    if demand > limited.pump_flow:
+        assert delivered == pytest.approx(limited.pump_flow, rel=1e-12)
+        scale = meter_in[before > 0.0] / before[before > 0.0]
+        assert np.allclose(scale, limited.pump_flow / demand, rtol=1e-12)
+    else:
+        assert np.array_equal(s1, q1) and np.array_equal(s2, q2)
+
+
+def test_pump_flow_is_an_optional_non_negative_machine_value():
+    from excavsim.model.machine import MachineError
+
+    paper = Machine.load("paper")
+    assert paper.pump_flow == 0.0
+    assert paper.sources["hydraulics.pump_flow"].startswith("[A] 0: no flow limit")
+    with pytest.raises(MachineError, match="pump_flow: must not be negative"):
+        paper.replace(pump_flow=-1e-3)
