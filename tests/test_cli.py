@@ -236,6 +236,7 @@ def test_reproduce_quick_end_to_end(capsys, tmp_path):
         "force-tracking",
         "contour-compensation",
         "npi-vs-pi",
+        "machine-force-tracking",
     ]
     for c in data["claims"]:
         assert isinstance(c["holds"], bool) and c["measured"]

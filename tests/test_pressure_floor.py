@@ -100,7 +100,8 @@ def test_run_prints_one_warning_line_per_floored_chamber(capsys, tmp_path):
     assert exc.value.code == 0
     err = capsys.readouterr().err
     warned = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
-    assert len(warned) == 1 and "arm cylinder head chamber at the pressure floor" in warned[0]
+    floor = [line for line in warned if "at the pressure floor" in line]
+    assert len(floor) == 1 and "arm cylinder head chamber at the pressure floor" in floor[0]
     written = json.loads((tmp_path / "metrics.json").read_text())
     assert written["pressure_floor_pct"]["arm"]["head"] > FLOOR_WARNING_PCT
     assert written["complete"] is True  # a warning, not a stop

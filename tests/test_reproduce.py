@@ -141,6 +141,7 @@ def synthetic_runs(comp_lag=0.1, uncomp_lag=0.2, force_error=0.0, npi_tau=0.1, p
         "levelling-servo-0.5-off": levelling(0.4),
         "levelling-servo-0.25-on": levelling(0.5),
         "levelling-servo-0.25-off": levelling(0.7),
+        "levelling-machine-force": levelling(comp_lag, force_error),
         "wellposed": levelling(0.1),
         "realistic": levelling(0.1),
         "hydraulic": levelling(0.1, arch="hydraulic"),
@@ -161,7 +162,12 @@ def test_claims_structure_and_passing_verdicts():
         assert set(j) == {"id", "statement", "holds", "measured", "reason"}
         assert j["holds"] is True and j["reason"] is None
         json.dumps(j, allow_nan=False)  # plain JSON
-    force, contour, npi = claims
+    force, contour, npi, machine = claims
+    assert machine.measured["judged_on"] == "machine force"
+    assert machine.measured["mean_error_N"] == pytest.approx([0.0, 0.0])
+    assert "paper's controller alone (no outer loop), machine force" in machine.measured[
+        "additional"
+    ]
     assert force.measured["judged_on"] == "reference model force"
     assert force.measured["mean_error_N"] == pytest.approx([0.0, 0.0])
     assert "paper-levelling, machine force" in force.measured["additional"]
@@ -191,15 +197,17 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
     _, runs = synthetic_runs(
         comp_lag=0.2, uncomp_lag=0.1, force_error=0.15, npi_tau=0.3, pi_tau=0.1
     )
-    force, contour, npi = rep.judge_claims(runs, scoring.FULL_WINDOWS)
-    assert not force.holds and not contour.holds and not npi.holds
+    force, contour, npi, machine = rep.judge_claims(runs, scoring.FULL_WINDOWS)
+    assert not force.holds and not contour.holds and not npi.holds and not machine.holds
     assert force.measured["mean_error_N"] == pytest.approx([-0.75, -1.5])  # 15 % of F_d
     assert "limit 0.5 N" in force.reason and "steady offset" in force.reason
+    assert machine.measured["mean_error_N"] == pytest.approx([-1.5, -3.0])  # 30 % of F_d
+    assert "steady offset" in machine.reason
     assert "servo lags its command" in contour.reason
     assert "mm" in contour.reason
     assert "arm: NPI 2 % settling" in npi.reason and "boom" in npi.reason
     report = rep.Report(
-        claims=(force, contour, npi),
+        claims=(force, contour, npi, machine),
         runs=runs,
         quick=False,
         backend="compiled",
@@ -208,7 +216,7 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
     )
     md = rep.claims_markdown(report)
     assert md.count("**does not hold**") >= 6  # in the table and in each section
-    assert md.count("**Likely physical reason**") == 3
+    assert md.count("**Likely physical reason**") == 4
     assert "QUICK" not in md
 
 
@@ -217,7 +225,7 @@ def test_a_stopped_run_cannot_make_a_claim_hold():
     runs["levelling-compensated"] = scoring.run_metrics(
         levelling(0.1, stop_at=5.0), scoring.FULL_WINDOWS
     )
-    force, contour, _ = rep.judge_claims(runs, scoring.FULL_WINDOWS)
+    force, contour, _, _ = rep.judge_claims(runs, scoring.FULL_WINDOWS)
     assert not force.holds and "did not cover" in force.reason
     assert not contour.holds and "pressure above relief" in contour.reason
     assert runs["levelling-compensated"]["complete"] is False

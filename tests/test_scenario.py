@@ -491,13 +491,13 @@ def test_missing_part_of_a_sinusoid(data, part):
 @pytest.mark.parametrize(
     ("keys", "allowed"),
     [
-        ((), "controller, description, environment, force, machine, machine_overrides, name"),
+        ((), "controller, description, environment, force, force_sensor, machine, machine_overrides"),
         (("timing",), "control_period, duration, plant_step"),
         (("path",), "end_time, kind, orientation, points, start_time"),
         (("environment",), "damping_x, damping_y, enabled, kind, offset, stiffness_x, stiffness_y"),
         (("environment", "stiffness_x"), "amplitude, angular_frequency, frequency_unit, offset"),
         (("force",), "desired"),
-        (("controller",), "architecture, contour, impedance, reference_model, reference_timing"),
+        (("controller",), "architecture, contour, force_feedback, impedance, reference_model"),
         (("controller", "impedance"), "adaptation_gain, damping, mass"),
         (("controller", "reference_model"), "inertia_estimate_scale, orientation_kd"),
         (("controller", "servo"), "feedforward_gain, integral_gain, kind, leak_constant"),

@@ -105,6 +105,7 @@ def test_the_derived_key_sets_are_the_readers_sets():
         "force",
         "controller",
         "scoring",
+        "force_sensor",
     }
     assert sc._SPRING_DAMPER_KEYS == (
         "unilateral",

@@ -98,7 +98,7 @@ def margins(plant: ForceLoopPlant, gain: float) -> LoopMargins:
     interpolation in log frequency between grid points)."""
     w = _grid(plant.period)
     response = plant.open_loop(gain, w)
-    magnitude = np.abs(response)
+    magnitude = np.maximum(np.abs(response), 1e-300)
     phase = np.degrees(np.unwrap(np.angle(response)))
     logw = np.log10(w)
 
@@ -189,6 +189,8 @@ def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
     for pose in poses:
         ws = servo_bandwidth(m, ctrl.servo.proportional_gain, pose)
         for ke, be in zip(stiffness, damping, strict=True):
+            if ke <= 0.0:
+                continue  # a ground softened to nothing carries no force: no loop to hold
             plants.append(
                 ForceLoopPlant(
                     mass=float(ctrl.impedance.mass[axis]),
@@ -210,6 +212,8 @@ def design_for(scenario) -> tuple[np.ndarray, list[LoopMargins]]:
     gains, worst = [], []
     for axis in (0, 1):
         plants = plants_for(scenario, axis)
+        if not plants:
+            raise ValueError("the environment has no stiffness: there is no force loop to design")
         gain = min(design_gain(p) for p in plants)
         gains.append(gain)
         found = [margins(p, gain) for p in plants]

@@ -1930,6 +1930,8 @@ def _fragments(path: tuple[str, ...], value: Any, where: str) -> list[tuple[tupl
         return out
     if path not in _FIELD_TOML:
         raise ScenarioError(f"{where}: {'__'.join(path)}: cannot be written to a scenario file")
+    if value is None and ".".join(path) in _OPTIONAL_WITHOUT_DEFAULT:
+        return [(_FIELD_TOML[path][0], _DELETE)]  # left out: derived (e.g. a designed gain)
     toml_path, kind = _FIELD_TOML[path]
     if kind.startswith("sinusoids:"):
         unit = _si_unit(kind.split(":")[1])
@@ -1990,6 +1992,8 @@ def _plain(value: Any) -> Any:
     return value
 
 
+#: The optional keys whose absence means "derive it" (their field is None when left out).
+_OPTIONAL_WITHOUT_DEFAULT = {s.field for s in SCHEMA if s.optional and s.default is None}
 #: The sections a file may leave out (their defaults are the dataclasses' own).
 _OPTIONAL_TABLES = ("controller.force_feedback", "force_sensor")
 #: The keys with_value may add when the file leaves them out: the plain values (texts, choices,

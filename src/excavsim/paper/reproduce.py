@@ -61,9 +61,7 @@ WEIGHT_SCALES = (0.0, 1.0, 2.0, 5.0)
 #: servos lag the reference"): K_p and K_i of every cylinder scaled by these factors, with and
 #: without compensation.
 SERVO_GAIN_SCALES = (1.0, 0.5, 0.25)
-#: The stroke-servo gains of docs/basis.md §9.6 that SERVO_GAIN_SCALES scale [V/m], [V/(m s)].
-BASIS_PROPORTIONAL_GAIN = (100.0, 160.0, 200.0)
-BASIS_INTEGRAL_GAIN = (800.0, 2560.0, 3200.0)
+#: The study scales paper-levelling's own K_p and K_i (its file's, in V/m and V/(m s)).
 
 
 # Quick mode (CI): the path motion runs over [0.5, 2.5] s on the first quarter of the line, so the
@@ -74,7 +72,7 @@ QUICK_PATH_FRACTION = 0.25  # [-] of the line kept
 QUICK_STEP_DURATION = 1.5  # [s]
 QUICK_WINDOWS = Windows(tracking=(1.0, 2.5), force=(2.0, 3.0), after_motion=(2.5, 3.0))
 
-CLAIM_IDS = ("force-tracking", "contour-compensation", "npi-vs-pi")
+CLAIM_IDS = ("force-tracking", "contour-compensation", "npi-vs-pi", "machine-force-tracking")
 STATEMENTS = {
     "force-tracking": (
         "Force tracking converges to the desired force F_d in x and y despite the time-varying "
@@ -87,6 +85,11 @@ STATEMENTS = {
     "npi-vs-pi": (
         "The nonlinear PI settles faster (2 % band) than a linear PI with the same K_p, K_i, K_ff "
         "on both the arm and the boom cylinder stroke steps (Figs. 11-12)."
+    ),
+    "machine-force-tracking": (
+        "Not a claim of the paper, which judges its reference model's force: the machine's own "
+        "contact force converges to F_d in x and y on the same task, judged by the same rule, "
+        "with the outer loop on the machine's measured force (docs/parts/controllers.md)."
     ),
 }
 
@@ -134,15 +137,23 @@ def plan(quick: bool = False) -> list[RunSpec]:
                 (("controller.contour.enabled", True), ("controller.contour.weights", weights)),
             )
         )
+    from excavsim.config.scenario import load_scenario
+
+    servo = load_scenario("paper-levelling").controller.servo
     for scale in SERVO_GAIN_SCALES:
         if scale == 1.0:
             continue  # the claim's own pair
-        gains = (
+        gains = (  # SI values, so the units are set with them
+            ("controller.servo.proportional_gain.unit", "V/m"),
             (
                 "controller.servo.proportional_gain",
-                tuple(scale * g for g in BASIS_PROPORTIONAL_GAIN),
+                tuple(round(scale * float(g), 12) for g in servo.proportional_gain),
             ),
-            ("controller.servo.integral_gain", tuple(scale * g for g in BASIS_INTEGRAL_GAIN)),
+            ("controller.servo.integral_gain.unit", "V/(m*s)"),
+            (
+                "controller.servo.integral_gain",
+                tuple(round(scale * float(g), 12) for g in servo.integral_gain),
+            ),
         )
         for on in (True, False):
             runs.append(
@@ -154,6 +165,12 @@ def plan(quick: bool = False) -> list[RunSpec]:
                 )
             )
     runs += [
+        RunSpec(
+            "levelling-machine-force",
+            "paper-levelling",
+            lev,
+            comp + (("controller.force_feedback.enabled", True),),
+        ),
         RunSpec("wellposed", "paper-levelling-wellposed", lev),
         RunSpec("realistic", "realistic-levelling", lev),
         RunSpec("hydraulic", "hydraulic-levelling", lev),
@@ -275,15 +292,14 @@ def _axis_text(values, unit: str, digits: int = 3) -> str:
     return ", ".join(f"{a} {v:.{digits}g} {unit}" for a, v in zip("xy", values, strict=True))
 
 
-def force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> Claim:
-    """Claim 1 on paper-levelling (with compensation), judged on the force its loop closes on."""
-    main = runs["levelling-compensated"]
-    judged = main["judged_force"]
-    block = main["force"][judged]["scoring"]
-    desired = main["desired_force_N"]
+def _force_claim(claim_id: str, run: dict, judged: str, label: str, windows: Windows, additional):
+    """A force claim on ``run``'s ``judged`` force ("model" or "machine"): converged on every
+    axis by :func:`judge_force_tracking`, the measured numbers, and the likely reason when not."""
+    block = run["force"][judged]["scoring"]
+    desired = run["desired_force_N"]
     measured: dict = {
-        "run": "paper-levelling (W1 = 0.2, W2 = 0.3)",
-        "architecture": main["architecture"],
+        "run": label,
+        "architecture": run["architecture"],
         "judged_on": "reference model force" if judged == "model" else "machine force",
         "window_s": list(windows.force),
         "desired_force_N": desired,
@@ -292,58 +308,99 @@ def force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> Claim:
             "rms_error_below_N": [FORCE_RMS_FRACTION * abs(d) for d in desired],
         },
     }
-    if block is None or not main["covers_force_window"]:
-        measured["stop"] = main["stop"]
+    if block is None or not run["covers_force_window"]:
+        measured["stop"] = run["stop"]
         return Claim(
-            "force-tracking",
-            STATEMENTS["force-tracking"],
+            claim_id,
+            STATEMENTS[claim_id],
             False,
             measured,
             "The run did not cover the scoring window"
-            + (f" ({main['stop']})" if main["stop"] else "")
+            + (f" ({run['stop']})" if run["stop"] else "")
             + ", so convergence could not be shown.",
         )
     mean_err, rms_err = block["mean_error_N"], block["rms_error_N"]
     measured["mean_error_N"] = mean_err
     measured["rms_error_N"] = rms_err
     measured["holds_per_axis"] = block["converged_per_axis"]
+    measured["additional"] = additional
+    holds = judge_force_tracking(mean_err, rms_err, desired)
+    reason = None if holds else _force_reason(mean_err, rms_err, desired)
+    return Claim(claim_id, STATEMENTS[claim_id], holds, measured, reason)
+
+
+_OTHER_LEVELLING = (
+    ("wellposed", "paper-levelling-wellposed"),
+    ("realistic", "realistic-levelling"),
+    ("hydraulic", "hydraulic-levelling (Mode A)"),
+)
+
+
+def _entry(run: dict, blocks: dict, judged: bool | None = None) -> dict:
+    entry = dict(blocks)
+    entry["desired_force_N"] = run["desired_force_N"]
+    entry["stop"] = run["stop"]
+    if judged is not None:
+        entry["judged"] = judged
+    return entry
+
+
+def force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> Claim:
+    """Claim 1 on paper-levelling (with compensation), judged on the force its loop closes on."""
+    main = runs["levelling-compensated"]
+    judged = main["judged_force"]
     additional: dict = {}
     if judged == "model":
         additional["paper-levelling, machine force"] = main["force"]["machine"]
-    for key, label in (
-        ("wellposed", "paper-levelling-wellposed"),
-        ("realistic", "realistic-levelling"),
-        ("hydraulic", "hydraulic-levelling (Mode A)"),
-    ):
+    for key, label in _OTHER_LEVELLING:
         run = runs[key]
         for name, blocks in run["force"].items():
-            entry = dict(blocks)
-            entry["desired_force_N"] = run["desired_force_N"]
-            entry["judged"] = name == run["judged_force"]
-            entry["stop"] = run["stop"]
-            additional[f"{label}, {name} force"] = entry
-    measured["additional"] = additional
-    holds = judge_force_tracking(mean_err, rms_err, desired)
-    reason = None
-    if not holds:
-        parts = []
-        for i, axis in enumerate("xy"):
-            lim_m = FORCE_MEAN_FRACTION * abs(desired[i])
-            lim_r = FORCE_RMS_FRACTION * abs(desired[i])
-            if abs(mean_err[i]) >= lim_m or rms_err[i] >= lim_r:
-                bias = abs(mean_err[i]) / max(rms_err[i], 1e-300)
-                kind = (
-                    "mostly a steady offset the adaptive law has not removed"
-                    if bias > 0.7
-                    else "mostly an oscillation or transient (the force loop rings: RMS "
-                    f"{rms_err[i]:.3g} N against a mean of {mean_err[i]:.3g} N)"
-                )
-                parts.append(
-                    f"{axis}: |mean| {abs(mean_err[i]):.3g} N (limit {lim_m:.3g} N), "
-                    f"RMS {rms_err[i]:.3g} N (limit {lim_r:.3g} N); {kind}"
-                )
-        reason = "; ".join(parts) + "."
-    return Claim("force-tracking", STATEMENTS["force-tracking"], holds, measured, reason)
+            additional[f"{label}, {name} force"] = _entry(run, blocks, name == run["judged_force"])
+    return _force_claim(
+        "force-tracking", main, judged, "paper-levelling (W1 = 0.2, W2 = 0.3)", windows, additional
+    )
+
+
+def _force_reason(mean_err, rms_err, desired) -> str:
+    """Why a force did not converge, per failing axis: a steady offset or an oscillation."""
+    parts = []
+    for i, axis in enumerate("xy"):
+        lim_m = FORCE_MEAN_FRACTION * abs(desired[i])
+        lim_r = FORCE_RMS_FRACTION * abs(desired[i])
+        if abs(mean_err[i]) >= lim_m or rms_err[i] >= lim_r:
+            bias = abs(mean_err[i]) / max(rms_err[i], 1e-300)
+            kind = (
+                "mostly a steady offset the loop has not removed"
+                if bias > 0.7
+                else "mostly an oscillation or transient (RMS "
+                f"{rms_err[i]:.3g} N against a mean of {mean_err[i]:.3g} N)"
+            )
+            parts.append(
+                f"{axis}: |mean| {abs(mean_err[i]):.3g} N (limit {lim_m:.3g} N), "
+                f"RMS {rms_err[i]:.3g} N (limit {lim_r:.3g} N); {kind}"
+            )
+    return "; ".join(parts) + "."
+
+
+def machine_force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> Claim:
+    """The machine's own force on paper-levelling with the outer force loop, judged like claim 1;
+    the machine's force under the paper's controller alone is reported beside it."""
+    run = runs["levelling-machine-force"]
+    base = runs["levelling-compensated"]
+    additional: dict = {
+        "this run, machine force": dict(run["force"]["machine"]),
+        "paper's controller alone (no outer loop), machine force": dict(base["force"]["machine"]),
+    }
+    for key, label in _OTHER_LEVELLING:
+        additional[f"{label}, machine force"] = _entry(runs[key], runs[key]["force"]["machine"])
+    return _force_claim(
+        "machine-force-tracking",
+        run,
+        "machine",
+        "paper-levelling (W1 = 0.2, W2 = 0.3), outer loop on the machine's force",
+        windows,
+        additional,
+    )
 
 
 def contour_compensation_claim(
@@ -535,6 +592,7 @@ def judge_claims(
         force_tracking_claim(runs, windows),
         contour_compensation_claim(runs, windows, servo),
         npi_vs_pi_claim(runs),
+        machine_force_tracking_claim(runs, windows),
     ]
 
 
@@ -645,7 +703,7 @@ def claims_markdown(report: Report) -> str:
 def key_numbers(c: Claim) -> str:
     """The claim's deciding numbers on one line (claims table, CLI)."""
     m = c.measured
-    if c.id == "force-tracking" and "mean_error_N" in m:
+    if c.id in ("force-tracking", "machine-force-tracking") and "mean_error_N" in m:
         return (
             f"{m['judged_on']}: mean err {_axis_text(m['mean_error_N'], 'N')}; "
             f"RMS {_axis_text(m['rms_error_N'], 'N')}"
@@ -668,7 +726,7 @@ def key_numbers(c: Claim) -> str:
 def _details(c: Claim) -> list[str]:
     m = c.measured
     out: list[str] = []
-    if c.id == "force-tracking":
+    if c.id in ("force-tracking", "machine-force-tracking"):
         lim = m["limits"]
         out += [
             f"Measured on {m['run']} ({m['architecture']} architecture), judged on the "
