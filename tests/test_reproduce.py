@@ -165,9 +165,9 @@ def test_claims_structure_and_passing_verdicts():
     force, contour, npi, machine = claims
     assert machine.measured["judged_on"] == "machine force"
     assert machine.measured["mean_error_N"] == pytest.approx([0.0, 0.0])
-    assert "paper's controller alone (no outer loop), machine force" in machine.measured[
-        "additional"
-    ]
+    assert (
+        "paper's controller alone (no outer loop), machine force" in machine.measured["additional"]
+    )
     assert force.measured["judged_on"] == "reference model force"
     assert force.measured["mean_error_N"] == pytest.approx([0.0, 0.0])
     assert "paper-levelling, machine force" in force.measured["additional"]

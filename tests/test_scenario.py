@@ -491,7 +491,10 @@ def test_missing_part_of_a_sinusoid(data, part):
 @pytest.mark.parametrize(
     ("keys", "allowed"),
     [
-        ((), "controller, description, environment, force, force_sensor, machine, machine_overrides"),
+        (
+            (),
+            "controller, description, environment, force, force_sensor, machine, machine_overrides",
+        ),
         (("timing",), "control_period, duration, plant_step"),
         (("path",), "end_time, kind, orientation, points, start_time"),
         (("environment",), "damping_x, damping_y, enabled, kind, offset, stiffness_x, stiffness_y"),
