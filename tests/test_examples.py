@@ -61,3 +61,16 @@ def test_python_contact_example():
     model_x, model_y = out["model_force_mean_N"]
     assert model_x < 0.0 and model_y < 0.0  # the tip presses into the soil on both axes
     assert -30.0 < model_y < -5.0  # within a factor of 3 of F_d_y = -10 N on this short run
+
+
+def test_machine_force_example():
+    table = _load("machine_force").main()
+    for label, axes in table.items():
+        if label == "paper":
+            continue
+        for mean, rms in axes.values():  # the machine's own force tracks F_d (10 % / 20 %)
+            assert abs(mean) < 10.0 and rms < 20.0, (label, axes)
+    assert table["outer-loop"]["x"][1] < 0.7 * table["paper"]["x"][1]
+    # no sensor at all: the pressure estimate serves the loop about as well as the ideal sensor
+    for axis in "xy":
+        assert abs(table["outer-loop, estimate"][axis][1] - table["outer-loop"][axis][1]) < 2.0
