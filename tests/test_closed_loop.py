@@ -79,6 +79,20 @@ CASES = {
             "force_sensor__seed": SI(11),
         },
     ),
+    "paper-pressure-feedback": (
+        "paper-levelling",
+        {
+            "controller__servo__pressure_feedback_gain": SI(np.array([2e-7, 1e-7, 5e-8])),
+            "controller__servo__pressure_feedback_cutoff": SI(8.0),
+        },
+    ),
+    "stroke-step-pressure-feedback": (
+        "step-arm",
+        {
+            "controller__servo__pressure_feedback_gain": SI(np.array([1e-7, 1e-7, 1e-7])),
+            "controller__servo__pressure_feedback_cutoff": SI(5.0),
+        },
+    ),
     "stroke-step-npi": ("step-arm", {}),
     "stroke-step-pi": ("step-boom", {"controller__servo__kind": "pi"}),
 }

@@ -582,6 +582,14 @@ def tune(
     poses: Annotated[
         int, typer.Option("--poses", help="Poses along the path (ends included).")
     ] = 51,
+    pressure_feedback: Annotated[
+        bool,
+        typer.Option(
+            "--pressure-feedback",
+            help="Also design the dynamic pressure feedback (K_pf, omega_pf) for a damped "
+            "hydraulic mode, and the PI with it.",
+        ),
+    ] = False,
 ) -> None:
     """Design the stroke servos' K_p, K_i, K_ff for GM >= 6 dB and PM >= 45 deg at every pose of
     the path; write the scenario with them and print the margins before and after."""
@@ -599,7 +607,9 @@ def tune(
             with _progress() as bar:
                 bar.add_task(f"designing the servos of {sc.name}", total=None)
                 try:
-                    design = design_servo(sc, n_poses=poses)
+                    design = design_servo(
+                        sc, n_poses=poses, pressure_feedback=pressure_feedback
+                    )
                 except ValueError as exc:
                     raise BadInput(f"scenario {sc.name!r}: {exc}") from None
                 tuned = tuned_scenario(sc, design)
@@ -610,6 +620,16 @@ def tune(
     console = _stdout()
     console.print(_margin_table(f"{sc.name}: the scenario's servo gains", design.before))
     console.print(_margin_table(f"{sc.name}: designed gains", design.margins))
+    if pressure_feedback:
+        console.print(
+            "pressure feedback: K_pf "
+            + ", ".join(f"{g:.3g}" for g in design.pressure_feedback_gain)
+            + f" V/Pa, omega_pf {design.pressure_feedback_cutoff:g} rad/s; worst damping "
+            + ", ".join(
+                f"{a:.3f} -> {b:.3f}"
+                for a, b in zip(design.damping_before, design.damping_after, strict=True)
+            )
+        )
     for c in design.cylinders:
         if not c.feasible:
             sys.stderr.write(f"excavsim: warning: {_one_line(c.reason)}\n")

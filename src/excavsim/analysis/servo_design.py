@@ -18,6 +18,20 @@ and design"):
   direction the cylinder moves in over the task (a unit velocity feed-forward); a cylinder that
   does not move keeps the scenario's ``K_i K_ff``.
 
+With ``pressure_feedback=True`` the dynamic pressure feedback (control.pressure_feedback [A]) is
+designed first, per cylinder, and the PI on the plants with it closed
+(docs/parts/controllers.md, "Dynamic pressure feedback"):
+
+* ``omega_pf = PF_CUTOFF_FRACTION`` (0.2) times the lowest omega_h of the three cylinders along
+  the path: the high-pass then passes the hydraulic mode with about 11 deg of lead and removes
+  the steady load pressure (holding, a steady contact force);
+* ``K_pf``: the smallest value of a log grid for which the least damped mode of the sampled
+  plant with the feedback (:func:`~excavsim.analysis.servo_margins.hydraulic_damping`, the PI
+  open) has ``zeta >= PF_TARGET_DAMPING`` (0.3) at every pose; when no value reaches it, the one
+  with the largest worst damping, if that is at least ``PF_MIN_GAIN`` (1.5) times the damping
+  without feedback; otherwise 0 (the spool, omega_v, is too slow against that cylinder's omega_h
+  for the feedback to damp it).
+
 When no grid point satisfies the constraints at every pose, the cylinder's design fails: it is
 reported (:attr:`CylinderDesign.reason`) and its gains are left as they were. Gain scheduling on
 the pose would need a controller with gains that vary along the path, which the servo does not
@@ -26,6 +40,7 @@ have.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -46,6 +61,13 @@ _CORNERS = np.logspace(-1.0, 2.0, 16)  # omega_i grid [1/s]
 _GAINS = np.logspace(-1.0, 4.0, 101)  # K_p grid [V/m]
 _DESIGN_FREQUENCIES = 800  # frequency points per response while searching
 _SUBSET = 5  # the search starts on every 5th pose and adds the poses that then fail
+#: The dynamic pressure feedback's design (pressure_feedback=True): target damping of the least
+#: damped mode, the cutoff as a fraction of the lowest omega_h, the smallest worthwhile gain in
+#: damping, and the grid of K_pf [V/Pa].
+PF_TARGET_DAMPING = 0.3
+PF_CUTOFF_FRACTION = 0.2
+PF_MIN_GAIN = 1.5
+_PF_GAINS = np.logspace(-9.0, -6.0, 31)
 
 
 @dataclass(frozen=True)
@@ -76,6 +98,12 @@ class ServoDesign:
     before: sm.ServoMargins  # of the scenario's gains
     gain_margin_db: float
     phase_margin_deg: float
+    #: (3,) K_pf [V/Pa] and omega_pf [rad/s] of the design (the scenario's when not designed)
+    pressure_feedback_gain: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    pressure_feedback_cutoff: float = 0.0
+    #: (3,) worst damping of the least damped mode along the path without / with the feedback
+    damping_before: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
+    damping_after: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
 
     @property
     def proportional_gain(self) -> np.ndarray:
@@ -201,6 +229,34 @@ def design_cylinder(
         active = sorted(set(active) | set(new))
 
 
+def design_pressure_feedback(
+    plants: list[sm.StrokePlant],
+    period: float,
+    cutoff: float,
+    target: float = PF_TARGET_DAMPING,
+) -> tuple[float, float, float]:
+    """``(K_pf [V/Pa], worst damping without, worst damping with)`` for one cylinder's plants
+    along a path (the rule of the module docstring)."""
+
+    def worst(gain: float) -> float:
+        return min(
+            sm.hydraulic_damping(p.with_pressure_feedback(gain, cutoff) if gain else p, period)
+            for p in plants
+        )
+
+    base = worst(0.0)
+    best_gain, best_zeta = 0.0, base
+    for gain in _PF_GAINS:
+        z = worst(float(gain))
+        if z >= target:
+            return float(f"{gain:.3g}"), base, z
+        if z > best_zeta:
+            best_gain, best_zeta = float(gain), z
+    if best_gain and best_zeta >= PF_MIN_GAIN * max(base, 1e-12):
+        return float(f"{best_gain:.3g}"), base, best_zeta
+    return 0.0, base, base
+
+
 def _task_directions(scenario: Scenario, poses: sm.TaskPoses) -> list[Direction | None]:
     """The direction each cylinder moves in over the task (None: it does not move)."""
     step = scenario.stroke_step
@@ -224,9 +280,12 @@ def design_servo(
     phase_margin_deg: float = sm.PHASE_MARGIN_DEG,
     direction: str = "path",
     corner_ratio: float = CORNER_RATIO,
+    pressure_feedback: bool = False,
 ) -> ServoDesign:
     """Design K_p, K_i, K_ff of each stroke servo of ``scenario`` for the margins along its path.
 
+    ``pressure_feedback``: design the dynamic pressure feedback's K_pf and omega_pf first and the
+    PI with it (False: the scenario's own K_pf, omega_pf are kept and designed around).
     See the module docstring for the constraints, the objective and K_ff; ``direction`` as
     :func:`~excavsim.analysis.servo_margins.servo_margins`. The gains are rounded down to three
     significant figures (kept unrounded when rounding would lose a margin).
@@ -236,19 +295,39 @@ def design_servo(
     machine = scenario.machine
     period = scenario.timing.control_period
     poses = sm.task_poses(scenario, n_poses)
+    sv = scenario.controller.servo
     before = sm.margins_at(
         machine,
         poses,
-        scenario.controller.servo.proportional_gain,
-        scenario.controller.servo.integral_gain,
+        sv.proportional_gain,
+        sv.integral_gain,
         period,
         direction,
+        sv.pressure_feedback_gain,
+        sv.pressure_feedback_cutoff,
     )
+    bare = []
+    for i, q in enumerate(poses.q):
+        dirs = poses.directions[i] if direction == "path" else np.full(3, "both", dtype=object)
+        bare.append(sm.pose_plants(machine, q, dirs))
+    kpf = np.array(sv.pressure_feedback_gain, dtype=float)
+    cutoff = float(sv.pressure_feedback_cutoff)
+    damping_before, damping_after = np.full(3, np.nan), np.full(3, np.nan)
+    if pressure_feedback:
+        cutoff = float(
+            f"{PF_CUTOFF_FRACTION * min(p.omega_h for row in bare for c in row for p in c):.3g}"
+        )
+        for j in range(3):
+            plants_j = [p for row in bare for p in row[j]]
+            kpf[j], damping_before[j], damping_after[j] = design_pressure_feedback(
+                plants_j, period, cutoff
+            )
+        if not np.any(kpf):
+            cutoff = 0.0
     per_pose = []
     for i, q in enumerate(poses.q):
         dirs = poses.directions[i] if direction == "path" else np.full(3, "both", dtype=object)
-        per_pose.append(sm.pose_plants(machine, q, dirs))
-    sv = scenario.controller.servo
+        per_pose.append(sm.pose_plants(machine, q, dirs, kpf, cutoff))
     task = _task_directions(scenario, poses)
     cylinders = []
     for j in range(3):
@@ -295,8 +374,20 @@ def design_servo(
         [c.integral_gain for c in design],
         period,
         direction,
+        kpf,
+        cutoff,
     )
-    return ServoDesign(design, after, before, gain_margin_db, phase_margin_deg)
+    return ServoDesign(
+        design,
+        after,
+        before,
+        gain_margin_db,
+        phase_margin_deg,
+        kpf,
+        cutoff,
+        damping_before,
+        damping_after,
+    )
 
 
 def source_text(design: ServoDesign, joint: int) -> str:
@@ -324,6 +415,23 @@ def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Sce
         controller__servo__integral_gain=design.integral_gain,
         controller__servo__feedforward_gain=design.feedforward_gain,
     )
+    sv = scenario.controller.servo
+    if not (
+        np.array_equal(design.pressure_feedback_gain, sv.pressure_feedback_gain)
+        and design.pressure_feedback_cutoff == sv.pressure_feedback_cutoff
+    ):
+        out = out.replace(
+            controller__servo__pressure_feedback_gain=design.pressure_feedback_gain,
+            controller__servo__pressure_feedback_cutoff=design.pressure_feedback_cutoff,
+        )
+        text = (
+            f"designed by excavsim tune: least damped mode zeta >= {PF_TARGET_DAMPING:g} "
+            f"where reachable (worst before {np.round(design.damping_before, 3).tolist()}, "
+            f"after {np.round(design.damping_after, 3).tolist()}), omega_pf = "
+            f"{PF_CUTOFF_FRACTION:g} min omega_h"
+        )
+        for key in ("pressure_feedback_gain", "pressure_feedback_cutoff"):
+            out = out.with_source(f"controller.servo.{key}", text)
     for key, extra in (
         ("proportional_gain", ""),
         ("integral_gain", ""),

@@ -27,6 +27,7 @@ that ``excavsim run`` can check a scenario without importing python-control and 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -63,6 +64,31 @@ class StrokePlant:
     omega_v: float  # spool natural frequency [rad/s]
     zeta_v: float  # spool damping [-]
     M_eq: float  # joint inertia at the rod [kg] (for the report)
+    area_head: float = math.nan  # A1 [m^2]: A1 p_L is the rod force (the pressure feedback)
+    pf_gain: float = 0.0  # K_pf of the dynamic pressure feedback [V/Pa]; 0: off
+    pf_cutoff: float = 0.0  # omega_pf, its high-pass corner [rad/s]
+
+    def with_pressure_feedback(self, gain: float, cutoff: float) -> StrokePlant:
+        """This plant with the dynamic pressure feedback ``(K_pf [V/Pa], omega_pf [rad/s])``
+        closed around it (:func:`zero_order_hold`)."""
+        return dataclasses.replace(self, pf_gain=float(gain), pf_cutoff=float(cutoff))
+
+    def pressure_output(self) -> np.ndarray:
+        """``c_p`` of the load pressure ``p_L = c_p x = (M_eq / A1) d(stroke rate)/dt`` [Pa]
+        (Newton on the rod, friction and load changes neglected)."""
+        c = np.zeros(5)
+        c[3] = self.M_eq / self.area_head
+        return c
+
+    def equivalent_damping(self) -> float:
+        """The analytic zeta_h with the pressure feedback above omega_pf, continuous time and the
+        spool ideal: ``zeta_h + omega_h K_vel K_pf M_eq / (2 A1)``, i.e. K_ce -> K_ce + K_pf K_u K_q
+        (K_vel A1 = K_u K_q extending) in the stroke-rate form of :meth:`state_space`."""
+        if self.pf_gain == 0.0:
+            return self.zeta_h
+        return self.zeta_h + self.omega_h * self.K_vel * self.pf_gain * self.M_eq / (
+            2.0 * self.area_head
+        )
 
     def state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C)`` of G(s): states spool, spool rate, stroke rate, its rate, stroke."""
@@ -94,6 +120,7 @@ def stroke_plant(
         omega_v=lin.omega_v,
         zeta_v=lin.zeta_v,
         M_eq=lin.M_eq,
+        area_head=lin.area_head,
     )
 
 
@@ -113,14 +140,45 @@ def _expm(m: np.ndarray) -> np.ndarray:
 
 
 def zero_order_hold(plant: StrokePlant, period: float):
-    """``(Ad, Bd, C)``: the plant sampled every ``period`` [s] with its input held (exact)."""
+    """``(Ad, Bd, C)``: the plant sampled every ``period`` [s] with its input held (exact).
+
+    With the dynamic pressure feedback on (``plant.pf_gain`` != 0) the sampled plant is the one
+    from the PI's output to the stroke with the feedback closed, exactly as the tick computes it
+    (control.pressure_feedback): p_L,k = c_p x_k, l_k = l_{k-1} + alpha (p_L,k - l_{k-1}),
+    alpha = 1 - exp(-omega_pf delta), u_k = v_k - K_pf (1 - alpha)(c_p x_k - l_{k-1}); the state
+    is ``(x_k, l_{k-1})``.
+    """
     a, b, c = plant.state_space()
     n = a.shape[0]
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = a * period
     aug[:n, n] = b * period
     e = _expm(aug)
-    return e[:n, :n], e[:n, n], c
+    ad, bd = e[:n, :n], e[:n, n]
+    if plant.pf_gain == 0.0:
+        return ad, bd, c
+    cp = plant.pressure_output()
+    alpha = 1.0 - math.exp(-plant.pf_cutoff * period)
+    g = plant.pf_gain * (1.0 - alpha)
+    ad2 = np.zeros((n + 1, n + 1))
+    ad2[:n, :n] = ad - g * np.outer(bd, cp)
+    ad2[:n, n] = g * bd
+    ad2[n, :n] = alpha * cp
+    ad2[n, n] = 1.0 - alpha
+    return ad2, np.append(bd, 0.0), np.append(c, 0.0)
+
+
+def hydraulic_damping(plant: StrokePlant, period: float) -> float:
+    """The damping ratio of the least damped mode of the sampled plant (with its pressure
+    feedback, the PI open): the smallest ``-Re s / |s|`` over its oscillatory poles
+    ``s = ln(z) / delta``. The feedback couples the hydraulic mode with the spool's, so the two
+    are not told apart; the smaller damping is the one that limits the loop."""
+    ad, _, _ = zero_order_hold(plant, period)
+    s = np.log(np.linalg.eigvals(ad).astype(complex)) / period
+    s = s[np.imag(s) > 1e-9]
+    if not len(s):
+        return 1.0  # no oscillatory pole left: over-damped
+    return float(np.min(-s.real / np.abs(s)))
 
 
 def frequencies(period: float, n: int = N_FREQUENCIES) -> np.ndarray:
@@ -447,6 +505,8 @@ class ServoMargins:
                         "M_eq_kg": p.M_eq,
                         "omega_h_rad_s": p.omega_h,
                         "zeta_h": p.zeta_h,
+                        "K_pf_V_per_Pa": p.pf_gain,
+                        "zeta_with_pressure_feedback": hydraulic_damping(p, self.period),
                         "stable": m.stable,
                         "gain_margin_dB": m.gain_margin_db,
                         "gain_reduction_margin_dB": m.gain_reduction_margin_db,
@@ -483,16 +543,23 @@ def _worse(a: LoopMargins, b: LoopMargins) -> bool:
     return _shortfall(a) > _shortfall(b)
 
 
-def pose_plants(machine: Machine, q, direction) -> list[list[StrokePlant]]:
+def pose_plants(
+    machine: Machine, q, direction, pressure_feedback_gain=0.0, pressure_feedback_cutoff=0.0
+) -> list[list[StrokePlant]]:
     """The plants of the three cylinders at pose q: one per cylinder, two for ``"both"``
-    (``direction`` may also be a (3,) array of directions)."""
+    (``direction`` may also be a (3,) array of directions); with the dynamic pressure feedback
+    ``(K_pf (3,) [V/Pa], omega_pf [rad/s])`` closed around them when K_pf != 0."""
     dirs = np.broadcast_to(np.asarray(direction, dtype=object), (3,))
+    kpf = np.broadcast_to(np.asarray(pressure_feedback_gain, dtype=float), (3,))
     out = []
     for j in range(3):
         if dirs[j] == "both":
-            out.append([stroke_plant(machine, j, q, d) for d in Direction])
+            row = [stroke_plant(machine, j, q, d) for d in Direction]
         else:
-            out.append([stroke_plant(machine, j, q, dirs[j])])
+            row = [stroke_plant(machine, j, q, dirs[j])]
+        if kpf[j] != 0.0:
+            row = [p.with_pressure_feedback(kpf[j], pressure_feedback_cutoff) for p in row]
+        out.append(row)
     return out
 
 
@@ -503,17 +570,23 @@ def margins_at(
     integral_gain,
     period: float,
     direction: str = "path",
+    pressure_feedback_gain=0.0,
+    pressure_feedback_cutoff: float = 0.0,
 ) -> ServoMargins:
     """The margins of the three servos at every pose (``direction="both"``: K_vel of either edge,
-    the worse margins; ``"path"``: the direction of travel of :class:`TaskPoses`)."""
+    the worse margins; ``"path"``: the direction of travel of :class:`TaskPoses`), with the
+    dynamic pressure feedback ``(K_pf (3,) [V/Pa], omega_pf [rad/s])`` closed (0: off)."""
     kp = np.broadcast_to(np.asarray(proportional_gain, dtype=float), (3,)).copy()
     ki = np.broadcast_to(np.asarray(integral_gain, dtype=float), (3,)).copy()
+    kpf = np.broadcast_to(np.asarray(pressure_feedback_gain, dtype=float), (3,)).copy()
     omega = frequencies(period)
     margins, plants = [], []
     for i, q in enumerate(poses.q):
         dirs = poses.directions[i] if direction == "path" else np.full(3, "both", dtype=object)
         row_m, row_p = [], []
-        for j, candidates in enumerate(pose_plants(machine, q, dirs)):
+        for j, candidates in enumerate(
+            pose_plants(machine, q, dirs, kpf, pressure_feedback_cutoff)
+        ):
             best: tuple[LoopMargins, StrokePlant] | None = None
             for p in candidates:
                 m = loop_margins(p, float(kp[j]), float(ki[j]), period, omega=omega)
@@ -556,4 +629,6 @@ def servo_margins(
         ki,
         scenario.timing.control_period,
         direction,
+        sv.pressure_feedback_gain,
+        sv.pressure_feedback_cutoff,
     )

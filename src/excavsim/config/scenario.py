@@ -269,7 +269,9 @@ class ServoSpec:
     """Per-cylinder stroke servo (Eq. 15, docs/basis.md §5), arrays ordered (boom, arm, bucket).
 
     ``proportional_gain`` K_p [V/m], ``integral_gain`` K_i [V/(m s)], ``feedforward_gain`` K_ff
-    [s^2], ``leak_constant`` a [(m/s)^2] (NPI only).
+    [s^2], ``leak_constant`` a [(m/s)^2] (NPI only); the dynamic pressure feedback [A]
+    (control.pressure_feedback): ``pressure_feedback_gain`` K_pf [V/Pa] (0: off) and
+    ``pressure_feedback_cutoff`` omega_pf [rad/s].
     """
 
     kind: ServoKind
@@ -277,10 +279,18 @@ class ServoSpec:
     integral_gain: np.ndarray
     feedforward_gain: np.ndarray
     leak_constant: float
+    pressure_feedback_gain: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pressure_feedback_cutoff: float = 0.0
 
     def __post_init__(self) -> None:
         _set_arrays(
-            self, {"proportional_gain": (3,), "integral_gain": (3,), "feedforward_gain": (3,)}
+            self,
+            {
+                "proportional_gain": (3,),
+                "integral_gain": (3,),
+                "feedforward_gain": (3,),
+                "pressure_feedback_gain": (3,),
+            },
         )
 
 
@@ -734,6 +744,27 @@ SCHEMA: tuple[KeySpec, ...] = (
         "speed_squared",
         _P,
         "a, the NPI leak (unused by `pi`)",
+    ),
+    _q(
+        "controller.servo.pressure_feedback_gain",
+        "controller.servo.pressure_feedback_gain",
+        "gain_v_per_pa",
+        _N,
+        "K_pf of the dynamic pressure feedback u_pf = −K_pf·highpass(p1 − (A2/A1)·p2), added "
+        "inside the saturation of Eq. 15 [A]; 0: off",
+        shape=(3,),
+        elements=JOINTS,
+        optional=True,
+        default=np.zeros(3),
+    ),
+    _q(
+        "controller.servo.pressure_feedback_cutoff",
+        "controller.servo.pressure_feedback_cutoff",
+        "angular_frequency",
+        _N,
+        "ω_pf, the corner of the pressure feedback's first-order high-pass",
+        optional=True,
+        default=0.0,
     ),
     KeySpec(
         "controller.contour.enabled",

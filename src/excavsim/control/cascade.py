@@ -34,6 +34,7 @@ import numpy as np
 
 from excavsim.control import contour, impedance, servo, tde
 from excavsim.control.force_feedback import force_correction_law
+from excavsim.control.pressure_feedback import load_pressure
 from excavsim.control.valve_feedforward import valve_feedforward
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import ContactModel
@@ -139,6 +140,21 @@ class TickOutput(NamedTuple):
 def cylinder_torque(machine: Machine, q, p_head, p_rod) -> np.ndarray:
     """diag(r)(p1 A1 - p2 A2): joint torque from the pressure sensors [N m] (friction excluded)."""
     return linkage.moment_arm(machine, q) * (p_head * machine.area_head - p_rod * machine.area_rod)
+
+
+def measured_load_pressure(machine: Machine, p_head, p_rod) -> np.ndarray:
+    """(3,) p_L = p1 - (A2/A1) p2 [Pa] of each cylinder, for the dynamic pressure feedback."""
+    return np.array(
+        [
+            load_pressure(
+                float(p_head[i]),
+                float(p_rod[i]),
+                float(machine.area_head[i]),
+                float(machine.area_rod[i]),
+            )
+            for i in range(3)
+        ]
+    )
 
 
 def init(
@@ -270,11 +286,14 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
     m = params.machine
     stroke = linkage.stroke(m, meas.q)
     torque_now = cylinder_torque(m, meas.q, meas.p_head, meas.p_rod)
+    p_load = measured_load_pressure(m, meas.p_head, meas.p_rod)
     nan2 = np.full(2, np.nan)
     if not params.cartesian:
         stroke_ref = np.asarray(ref.stroke, dtype=float)
         zero = np.zeros(3)
-        u, servo_state = servo.step(params.servo, state.servo, stroke_ref, stroke, zero)
+        u, servo_state = servo.step(
+            params.servo, state.servo, stroke_ref, stroke, zero, 0.0, p_load
+        )
         out = TickOutput(
             u,
             stroke_ref,
@@ -322,7 +341,7 @@ def step(params: CascadeParams, state: CascadeState, meas: Measurement, ref: Ref
         )
         feedforward = valve_feedforward(m, torque / linkage.moment_arm(m, meas.q), stroke_rate_ref)
     u, servo_state = servo.step(
-        params.servo, state.servo, stroke_ref, stroke, stroke_acc_ref, feedforward
+        params.servo, state.servo, stroke_ref, stroke, stroke_acc_ref, feedforward, p_load
     )
     out = TickOutput(
         u,

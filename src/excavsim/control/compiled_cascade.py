@@ -27,6 +27,7 @@ from excavsim.control.controller_blocks import (
 )
 from excavsim.control.force_feedback import force_correction_law
 from excavsim.control.impedance import admittance_law, position_branch
+from excavsim.control.pressure_feedback import load_pressure, pressure_feedback_law
 from excavsim.control.servo import servo_law
 from excavsim.control.tde import tde_law
 from excavsim.control.tick_outputs import TICK_OUTPUTS
@@ -64,6 +65,8 @@ KI = CONTROLLER_PARAMS.offset("servo_ki")  # 3
 KFF = CONTROLLER_PARAMS.offset("servo_kff")  # 3
 LEAK = CONTROLLER_PARAMS.offset("servo_leak")  # 3
 U_MAX = CONTROLLER_PARAMS.offset("max_command")
+KPF = CONTROLLER_PARAMS.offset("pressure_feedback_gain")  # 3, DPF K_pf; 0 off
+OMEGA_PF = CONTROLLER_PARAMS.offset("pressure_feedback_cutoff")
 WEIGHTS = CONTROLLER_PARAMS.offset("contour_weights")  # 2
 ORI_KP = CONTROLLER_PARAMS.offset("orientation_kp")
 ORI_KD = CONTROLLER_PARAMS.offset("orientation_kd")
@@ -91,6 +94,7 @@ S_FF_TAUE = CONTROLLER_MEMORY.offset("feedforward_tde_external_torque_prev")
 S_INT = CONTROLLER_MEMORY.offset("servo_integral")  # 3 servo integral
 S_EPREV = CONTROLLER_MEMORY.offset("servo_previous_error")  # 3
 S_PRIMED = CONTROLLER_MEMORY.offset("servo_primed")
+S_PLOW = CONTROLLER_MEMORY.offset("pressure_lowpass")  # 3 low-passed p_L of the DPF
 S_TAU_MEAS = CONTROLLER_MEMORY.offset("measured_torque")  # 3 cylinder torque of the previous tick
 S_FCORR = CONTROLLER_MEMORY.offset("force_correction")  # 2 Delta of the outer force loop
 N_STATE = CONTROLLER_MEMORY.size
@@ -233,16 +237,24 @@ def _valve_feedforward(P, force, rate, out):
 
 
 @kernel
-def _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u):
-    """Eq. (15) written in full (docs/basis.md §5), with anti-windup and saturation."""
+def _servo(P, C, S, x, stroke_ref, stroke, stroke_acc, feedforward, u):
+    """Eq. (15) written in full (docs/basis.md §5), with anti-windup and saturation, and the
+    dynamic pressure feedback on the load pressures of the plant state ``x`` (0 when off)."""
     delta = C[PERIOD]
     u_max = C[U_MAX]
     primed = S[S_PRIMED] != 0.0
     for i in range(3):
         e = stroke_ref[i] - stroke[i]
+        p_load = load_pressure(x[X_P_HEAD + i], x[X_P_ROD + i], P[AREA_HEAD + i], P[AREA_ROD + i])
+        u_pf, S[S_PLOW + i] = pressure_feedback_law(
+            p_load, S[S_PLOW + i], primed, C[KPF + i], C[OMEGA_PF], delta
+        )
+        u_ff = feedforward[i]
+        if C[KPF + i] != 0.0:  # off: bitwise the servo without it
+            u_ff += u_pf
         u[i], S[S_INT + i] = servo_law(
             e, S[S_EPREV + i], primed, S[S_INT + i], C[KP + i], C[KI + i], C[KFF + i],
-            C[LEAK + i], stroke_acc[i], feedforward[i], delta, u_max,
+            C[LEAK + i], stroke_acc[i], u_ff, delta, u_max,
         )  # fmt: skip
         S[S_EPREV + i] = e
     S[S_PRIMED] = 1.0
@@ -301,7 +313,7 @@ def controller_step(
     for j in range(out.shape[0]):
         out[j] = np.nan
     if C[CARTESIAN] == 0.0:
-        _servo(C, S, stroke_ref_in, stroke, zero3, zero3, u)
+        _servo(P, C, S, x, stroke_ref_in, stroke, zero3, zero3, u)
         for i in range(3):
             out[O_U + i] = u[i]
             out[O_STROKE_REF + i] = stroke_ref_in[i]
@@ -450,7 +462,7 @@ def controller_step(
         for i in range(3):
             cyl_force[i] = torque[i] / arm_now[i]
         _valve_feedforward(P, cyl_force, stroke_rate, feedforward)
-    _servo(C, S, stroke_ref, stroke, stroke_acc, feedforward, u)
+    _servo(P, C, S, x, stroke_ref, stroke, stroke_acc, feedforward, u)
     for i in range(3):
         S[S_TAU_MEAS + i] = torque_now[i]
         out[O_U + i] = u[i]

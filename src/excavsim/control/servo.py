@@ -6,7 +6,10 @@ control tick k, with period delta [s] (docs/basis.md §5, Eq. (15) written in fu
     e_k     = x_pd - x_p                                   stroke error [m]
     edot_k  = (e_k - e_{k-1}) / delta                      error rate [m/s]; 0 on the first tick
     I_k     = (I_{k-1} + e_k delta + K_ff xdd_pd delta) * a / (a + edot_k^2)      # Eq. (15)
-    u_k     = sat(K_p e_k + K_i I_k + u_ff, +-u_max)       valve command [V]
+    u_k     = sat(K_p e_k + K_i I_k + u_ff + u_pf, +-u_max)  valve command [V]
+
+``u_pf`` is the optional dynamic pressure feedback [A] (:mod:`~excavsim.control.pressure_feedback`,
+0 unless ``pressure_feedback_gain`` is set); the anti-windup rule below sees the total command.
 
 The factor ``a / (a + edot^2)`` is applied once per tick, so the integral leaks at a rate of about
 ``edot^2 / (a delta)`` while the error moves fast and integrates normally while it moves slowly. The
@@ -38,6 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from excavsim.control.pressure_feedback import pressure_feedback_law
 from excavsim.model.kernel import kernel
 
 
@@ -63,6 +67,9 @@ class StrokeServoParams:
     leak_constant : (n,) a [(m/s)^2] of the factor ``a / (a + edot^2)``; ``inf`` gives linear PI.
     period : control period delta [s].
     max_command : u_max [V], the command is saturated to +-u_max.
+    pressure_feedback_gain : (n,) K_pf [V/Pa] of the dynamic pressure feedback
+        (:mod:`~excavsim.control.pressure_feedback`) [A]; 0 (the default) turns it off.
+    pressure_feedback_cutoff : omega_pf [rad/s], the corner of its high-pass.
 
     Scalars are broadcast to ``n_cylinders`` entries (3 by default).
     """
@@ -74,10 +81,18 @@ class StrokeServoParams:
     period: float
     max_command: float
     n_cylinders: int = 3
+    pressure_feedback_gain: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    pressure_feedback_cutoff: float = 0.0
 
     def __post_init__(self) -> None:
         n = self.n_cylinders
-        for name in ("proportional_gain", "integral_gain", "feedforward_gain", "leak_constant"):
+        for name in (
+            "proportional_gain",
+            "integral_gain",
+            "feedforward_gain",
+            "leak_constant",
+            "pressure_feedback_gain",
+        ):
             value = _frozen_array(getattr(self, name), n)
             object.__setattr__(self, name, value)
             if np.any(np.isnan(value)):
@@ -89,6 +104,11 @@ class StrokeServoParams:
         if not self.max_command > 0.0:
             raise ValueError(
                 f"StrokeServoParams.max_command: must be > 0 V, got {self.max_command}"
+            )
+        if not (math.isfinite(self.pressure_feedback_cutoff) and self.pressure_feedback_cutoff >= 0):
+            raise ValueError(
+                "StrokeServoParams.pressure_feedback_cutoff: must be >= 0 rad/s, got "
+                f"{self.pressure_feedback_cutoff}"
             )
 
     @property
@@ -109,11 +129,14 @@ class StrokeServoState(NamedTuple):
     integral : (n,) I_{k-1} [m s], the (leaky) integral of Eq. (15)
     previous_error : (n,) e_{k-1} [m]
     primed : False before the first tick (no e_{k-1} yet, so edot = 0 on that tick)
+    pressure_lowpass : (n,) l_{k-1} [Pa], the low-passed load pressure of the dynamic pressure
+        feedback (set to the first reading on the first tick)
     """
 
     integral: np.ndarray
     previous_error: np.ndarray
     primed: bool
+    pressure_lowpass: np.ndarray = np.zeros(3)
 
 
 def init(params: StrokeServoParams, integral: np.ndarray | None = None) -> StrokeServoState:
@@ -126,7 +149,9 @@ def init(params: StrokeServoParams, integral: np.ndarray | None = None) -> Strok
     """
     n = params.n_cylinders
     i0 = np.zeros(n) if integral is None else np.array(integral, dtype=float).reshape(n)
-    return StrokeServoState(integral=i0, previous_error=np.zeros(n), primed=False)
+    return StrokeServoState(
+        integral=i0, previous_error=np.zeros(n), primed=False, pressure_lowpass=np.zeros(n)
+    )
 
 
 def leak_factor(error_rate: np.ndarray, leak_constant: np.ndarray) -> np.ndarray:
@@ -151,6 +176,7 @@ def step(
     stroke: np.ndarray,
     stroke_reference_acceleration: np.ndarray,
     feedforward_command: np.ndarray | float = 0.0,
+    load_pressure: np.ndarray | None = None,
 ) -> tuple[np.ndarray, StrokeServoState]:
     """One control tick of the stroke PI (Eq. 15), for all cylinders at once.
 
@@ -163,6 +189,8 @@ def step(
     stroke_reference_acceleration : (n,) xdd_pd [m/s^2], enters the integral through K_ff
     feedforward_command : (n,) or scalar u_ff [V] added before saturation (TDE feed-forward,
         docs/basis.md §4.6); 0 by default
+    load_pressure : (n,) measured p_L = p1 - (A2/A1) p2 [Pa] of the dynamic pressure feedback
+        (:func:`~excavsim.control.pressure_feedback.load_pressure`); None: 0 (feedback off)
 
     Returns
     -------
@@ -173,9 +201,22 @@ def step(
     n = params.n_cylinders
     acc = np.broadcast_to(np.asarray(stroke_reference_acceleration, dtype=float), (n,))
     ff = np.broadcast_to(np.asarray(feedforward_command, dtype=float), (n,))
+    p_load = np.zeros(n) if load_pressure is None else np.asarray(load_pressure, dtype=float)
     command = np.empty(n)
     integral = np.empty(n)
+    lowpass = np.empty(n)
     for i in range(n):
+        u_pf, lowpass[i] = pressure_feedback_law(
+            float(p_load[i]),
+            float(state.pressure_lowpass[i]),
+            bool(state.primed),
+            float(params.pressure_feedback_gain[i]),
+            float(params.pressure_feedback_cutoff),
+            float(params.period),
+        )
+        u_ff = float(ff[i])
+        if params.pressure_feedback_gain[i] != 0.0:  # off: bitwise the servo without it
+            u_ff += u_pf
         command[i], integral[i] = servo_law(
             float(error[i]),
             float(state.previous_error[i]),
@@ -186,11 +227,13 @@ def step(
             float(params.feedforward_gain[i]),
             float(params.leak_constant[i]),
             float(acc[i]),
-            float(ff[i]),
+            u_ff,
             float(params.period),
             float(params.max_command),
         )
-    return command, StrokeServoState(integral=integral, previous_error=error, primed=True)
+    return command, StrokeServoState(
+        integral=integral, previous_error=error, primed=True, pressure_lowpass=lowpass
+    )
 
 
 @kernel

@@ -33,6 +33,7 @@ UNITS: dict[str, dict[str, float]] = {
     "gain_v_per_m_s": {"V/(m*s)": 1.0, "V/(mm*s)": 1e3},  # stroke servo K_i
     "time_squared": {"s^2": 1.0},  # stroke servo K_ff
     "speed_squared": {"m^2/s^2": 1.0, "(m/s)^2": 1.0},  # NPI leak constant a
+    "gain_v_per_pa": {"V/Pa": 1.0, "V/MPa": 1e-6, "V/bar": 1e-5},  # pressure feedback K_pf
     "per_second": {"1/s": 1.0},  # orientation PD K_D
     "per_second_squared": {"1/s^2": 1.0},  # orientation PD K_P
 }

@@ -94,7 +94,14 @@ def build(scenario) -> Setup:
     sv = ctrl.servo
     leak = np.full(3, math.inf) if sv.kind is ServoKind.PI else sv.leak_constant
     servo_params = servo.StrokeServoParams(
-        sv.proportional_gain, sv.integral_gain, sv.feedforward_gain, leak, delta, m.max_command
+        sv.proportional_gain,
+        sv.integral_gain,
+        sv.feedforward_gain,
+        leak,
+        delta,
+        m.max_command,
+        pressure_feedback_gain=sv.pressure_feedback_gain,
+        pressure_feedback_cutoff=sv.pressure_feedback_cutoff,
     )
     imp = ctrl.impedance
     d_q0 = dynamics.mass_matrix(m, q0)
