@@ -607,9 +607,7 @@ def tune(
             with _progress() as bar:
                 bar.add_task(f"designing the servos of {sc.name}", total=None)
                 try:
-                    design = design_servo(
-                        sc, n_poses=poses, pressure_feedback=pressure_feedback
-                    )
+                    design = design_servo(sc, n_poses=poses, pressure_feedback=pressure_feedback)
                 except ValueError as exc:
                     raise BadInput(f"scenario {sc.name!r}: {exc}") from None
                 tuned = tuned_scenario(sc, design)

@@ -105,7 +105,9 @@ class StrokeServoParams:
             raise ValueError(
                 f"StrokeServoParams.max_command: must be > 0 V, got {self.max_command}"
             )
-        if not (math.isfinite(self.pressure_feedback_cutoff) and self.pressure_feedback_cutoff >= 0):
+        if not (
+            math.isfinite(self.pressure_feedback_cutoff) and self.pressure_feedback_cutoff >= 0
+        ):
             raise ValueError(
                 "StrokeServoParams.pressure_feedback_cutoff: must be >= 0 rad/s, got "
                 f"{self.pressure_feedback_cutoff}"

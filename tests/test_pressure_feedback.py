@@ -1,0 +1,126 @@
+"""Dynamic pressure feedback [A] (control.pressure_feedback): the law's sign and filter, the
+servo with it, its linear model against the analytic K_ce,eq, and the leakage-1e-13 check."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from excavsim.analysis import servo_design as sd
+from excavsim.analysis import servo_margins as sm
+from excavsim.control import servo
+from excavsim.control.pressure_feedback import load_pressure, pressure_feedback_law
+from excavsim.model.hydraulics import Direction
+
+DELTA = 0.004
+
+
+def test_load_pressure_is_the_rod_force_over_the_head_area():
+    a1, a2 = 0.02, 0.012
+    p1, p2 = 12e6, 5e6
+    assert load_pressure(p1, p2, a1, a2) * a1 == pytest.approx(p1 * a1 - p2 * a2, rel=1e-14)
+
+
+def test_first_tick_is_bumpless_and_the_filter_is_an_exact_first_order_high_pass():
+    gain, cutoff = 2e-7, 5.0
+    u, low = pressure_feedback_law(10e6, 0.0, False, gain, cutoff, DELTA)
+    assert u == 0.0 and low == 10e6  # starts at the first reading
+    alpha = 1.0 - math.exp(-cutoff * DELTA)
+    step = 1e6  # a pressure rise held from tick 1 on
+    us = []
+    for _ in range(200):
+        u, low = pressure_feedback_law(11e6, low, True, gain, cutoff, DELTA)
+        us.append(u)
+    us = np.array(us)
+    expected = -gain * step * (1.0 - alpha) ** np.arange(1, 201)
+    np.testing.assert_allclose(us, expected, rtol=1e-9)
+    assert np.all(us < 0.0)  # sign: a pressure rise closes the valve (relieves it)
+    assert abs(us[-1]) < 0.02 * abs(us[0])  # a steady pressure is not fed back
+
+
+def _params(kpf, cutoff=5.0, u_max=10.0):
+    return servo.StrokeServoParams(
+        [100.0, 160.0, 200.0], [800.0, 2560.0, 3200.0], [0.04, 0.0063, 0.0032],
+        math.inf, DELTA, u_max, pressure_feedback_gain=kpf, pressure_feedback_cutoff=cutoff,
+    )  # fmt: skip
+
+
+def test_off_is_bitwise_the_servo_without_it():
+    rng = np.random.default_rng(3)
+    a, b = _params(0.0), _params(0.0)
+    sa, sb = servo.init(a), servo.init(b)
+    for _ in range(50):
+        e = rng.normal(size=3) * 1e-3
+        p = rng.normal(size=3) * 1e6
+        ua, sa = servo.step(a, sa, e, np.zeros(3), np.zeros(3), 0.3, p)
+        ub, sb = servo.step(b, sb, e, np.zeros(3), np.zeros(3), 0.3)
+        assert np.array_equal(ua, ub) and np.array_equal(sa.integral, sb.integral)
+
+
+def test_the_feedback_is_inside_the_saturation_and_the_anti_windup_sees_it():
+    p = _params(1e-6, cutoff=0.0, u_max=1.0)
+    state = servo.init(p)
+    e = np.full(3, 1e-3)  # positive error: the PI pushes +
+    _, state = servo.step(p, state, e, np.zeros(3), np.zeros(3), 0.0, np.zeros(3))
+    # a pressure rise of 5 MPa: u_pf = -5 V drives the command into -u_max, against the error's
+    # sign, so the integral keeps integrating (the anti-windup holds it only when pushing along)
+    u, new = servo.step(p, state, e, np.zeros(3), np.zeros(3), 0.0, np.full(3, 5e6))
+    np.testing.assert_array_equal(u, -1.0)
+    np.testing.assert_allclose(new.integral, state.integral + e * DELTA)
+    # with a pressure drop the command saturates at +u_max with the error's sign: I is held
+    u, held = servo.step(p, state, e, np.zeros(3), np.zeros(3), 0.0, np.full(3, -5e6))
+    np.testing.assert_array_equal(u, 1.0)
+    np.testing.assert_array_equal(held.integral, state.integral)
+
+
+def _plant(zeta_h=0.0025, omega_v=2e4):
+    """A boom-like plant (paper machine, leakage 1e-13) with an ideal (fast) spool."""
+    return sm.StrokePlant(
+        joint=0, direction=Direction.EXTEND, K_vel=0.031, omega_h=23.0, zeta_h=zeta_h,
+        omega_v=omega_v, zeta_v=0.7, M_eq=1.0e5, area_head=0.0173,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("gain", [2e-8, 1e-7, 2e-7])
+def test_linear_model_matches_the_analytic_equivalent_flow_pressure_coefficient(gain):
+    # continuous time (small period), fast spool, cutoff far below omega_h: the sampled model's
+    # hydraulic damping equals zeta_h + omega_h K_vel K_pf M_eq / (2 A1) (K_ce -> K_ce + K_pf K_u K_q)
+    plant = _plant().with_pressure_feedback(gain, 0.05)
+    analytic = plant.equivalent_damping()
+    assert analytic > 0.03
+    assert sm.hydraulic_damping(plant, 1e-4) == pytest.approx(analytic, rel=0.02)
+
+
+def test_linear_model_sign_damps_and_the_wrong_sign_destabilises():
+    base = sm.hydraulic_damping(_plant(), DELTA)
+    assert sm.hydraulic_damping(_plant().with_pressure_feedback(1e-7, 4.0), DELTA) > 10 * base
+    assert sm.hydraulic_damping(_plant().with_pressure_feedback(-1e-7, 4.0), DELTA) < 0.0
+
+
+def test_off_leaves_the_sampled_plant_unchanged():
+    p = _plant(zeta_h=0.18, omega_v=60.0)
+    a = sm.zero_order_hold(p, DELTA)
+    b = sm.zero_order_hold(p.with_pressure_feedback(0.0, 4.0), DELTA)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_designed_feedback_damps_the_boom_with_a_realistic_leak():
+    from excavsim.config.scenario import load_scenario
+
+    s = load_scenario("paper-levelling")
+    for j in ("boom", "arm", "bucket"):
+        s = s.with_value(f"machine.{j}.leakage", 1e-13)
+    poses = sm.task_poses(s, 6)
+    plants = [p for i, q in enumerate(poses.q) for p in sm.pose_plants(s.machine, q, "both")[0]]
+    cutoff = 4.3
+    gain, before, after = sd.design_pressure_feedback(plants, DELTA, cutoff)
+    assert before < 0.01 and after >= 0.25 and gain > 0.0
+    # and the boom's PI then holds 6 dB / 45 deg at these poses, which it cannot without it
+    kp, ki, _ = sd.design_cylinder(
+        [p.with_pressure_feedback(gain, cutoff) for p in plants], DELTA
+    ) or (math.nan, math.nan, math.nan)
+    assert math.isfinite(kp)
+    assert sd.design_cylinder(plants, DELTA) is None
