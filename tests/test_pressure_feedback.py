@@ -124,3 +124,33 @@ def test_designed_feedback_damps_the_boom_with_a_realistic_leak():
     ) or (math.nan, math.nan, math.nan)
     assert math.isfinite(kp)
     assert sd.design_cylinder(plants, DELTA) is None
+
+
+def test_with_leakage_1e13_the_boom_step_oscillates_without_and_settles_with_the_feedback():
+    import excavsim
+
+    s = excavsim.load_scenario("step-boom")
+    for j in ("boom", "arm", "bucket"):
+        s = s.with_value(f"machine.{j}.leakage", 1e-13)
+    designed = s.replace(
+        controller__servo__proportional_gain=np.array([199.0, 160.0, 446.0]),
+        controller__servo__integral_gain=np.array([457.0, 2560.0, 2570.0]),
+        controller__servo__feedforward_gain=np.array([0.07079, 0.0063, 0.01022]),
+    )
+    with_dpf = designed.replace(
+        controller__servo__pressure_feedback_gain=np.array([2e-7, 0.0, 0.0]),
+        controller__servo__pressure_feedback_cutoff=4.32,
+    )
+
+    def late_error(scenario):
+        r = excavsim.simulate(scenario)
+        e = r["stroke_ref_boom"] - r["stroke_boom"]
+        late = r.t > 2.0
+        return r.stop, float(np.ptp(e[late])) if late.any() else math.inf
+
+    stop, _ = late_error(s)  # today's gains: the undamped boom grows to the relief pressure
+    assert stop is not None
+    stop, ptp = late_error(designed)  # the designed PI alone: a sustained 20 mm oscillation
+    assert stop is None and ptp > 5e-3
+    stop, ptp = late_error(with_dpf)  # with the designed feedback: settled
+    assert stop is None and ptp < 5e-4

@@ -1412,7 +1412,7 @@ def test_replace_unknown_field(paper):
         paper.replace(controller__servo__gain=1.0)
     assert _one_line(str(info.value), "scenario 'paper-levelling' (replace)").endswith(
         "controller__servo__gain: unknown field; fields: kind, proportional_gain, integral_gain, "
-        "feedforward_gain, leak_constant"
+        "feedforward_gain, leak_constant, pressure_feedback_gain, pressure_feedback_cutoff"
     )
 
 
