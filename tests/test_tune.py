@@ -156,3 +156,19 @@ def test_run_warns_once_about_the_margins(capsys, tmp_path):
     warning = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
     assert len(warning) == 1 and "stroke servo below GM 6 dB / PM 45 deg" in warning[0]
     assert "arm" in warning[0]
+
+
+def test_cli_tune_designs_the_pressure_feedback(capsys, tmp_path):
+    target = tmp_path / "tuned.toml"
+    code, out, err = invoke(
+        capsys, "tune", "realistic-levelling", "--pressure-feedback", "--poses", "6", "--out",
+        str(target),
+    )  # fmt: skip
+    assert code in (0, None), err
+    assert "pressure feedback: K_pf" in out
+    tuned = excavsim.load_scenario(target)
+    sv = tuned.controller.servo
+    assert sv.pressure_feedback_gain[0] > 0.0 and sv.pressure_feedback_cutoff > 0.0
+    margins = excavsim.servo_margins(tuned, n_poses=6)
+    assert margins.holds()  # the margins are those with the feedback closed
+    assert margins.plants[0][0].pf_gain == sv.pressure_feedback_gain[0]
