@@ -203,6 +203,7 @@ def test_failing_claims_say_so_with_numbers_and_a_reason():
     assert "limit 0.5 N" in force.reason and "steady offset" in force.reason
     assert machine.measured["mean_error_N"] == pytest.approx([-1.5, -3.0])  # 30 % of F_d
     assert "steady offset" in machine.reason
+    assert "worst margins on the path" in machine.reason and "arm GM" in machine.reason
     assert "servo lags its command" in contour.reason
     assert "mm" in contour.reason
     assert "arm: NPI 2 % settling" in npi.reason and "boom" in npi.reason

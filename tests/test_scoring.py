@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from matplotlib.colors import to_rgba
 
@@ -176,3 +177,16 @@ def test_run_set_changes_a_window(capsys, tmp_path):
     assert m["windows_s"] == {"tracking": [1.5, 8.5], "force": [3, 7], "after_motion": [8.5, 10]}
     assert m["force"]["model"]["scoring"]["window_s"] == [3.0, 7.0]
     assert m["tracking_window_s"] == [1.5, 8.5]  # the other end is the rule's: the path's end
+
+
+def test_the_force_error_names_its_dominant_frequency():
+    """A 2.5-Hz ripple on a force error is reported at 2.5 Hz (to the spectrum's resolution)."""
+    from excavsim.analysis.scoring import _force_block
+
+    t = np.arange(0.0, 10.0, 0.004)
+    desired = np.tile([-5.0, -10.0], (t.size, 1))
+    force = desired + np.column_stack(
+        [0.3 + 2.0 * np.sin(2 * np.pi * 2.5 * t), 0.5 * np.sin(2 * np.pi * 0.7 * t)]
+    )
+    block = _force_block(t, force, desired, (2.0, 8.0))
+    assert block["dominant_frequency_Hz"] == pytest.approx([2.5, 0.7], abs=1 / 6.0)

@@ -121,13 +121,30 @@ def _force_block(t, force, desired, window) -> dict | None:
     mean_err = np.atleast_1d(stats.mean).astype(float)
     rms_err = np.atleast_1d(stats.rms).astype(float)
     per_axis = force_axis_verdicts(mean_err, rms_err, desired[0])
+    inside = (t >= window[0]) & (t <= window[1])
     return {
         "window_s": list(window),
         "mean_error_N": mean_err.tolist(),
         "rms_error_N": rms_err.tolist(),
         "converged": bool(all(per_axis)),
         "converged_per_axis": {"x": per_axis[0], "y": per_axis[1]},
+        "dominant_frequency_Hz": [
+            _dominant_frequency(t[inside], force[inside, a] - desired[inside, a]) for a in (0, 1)
+        ],
     }
+
+
+def _dominant_frequency(t: np.ndarray, error: np.ndarray) -> float | None:
+    """The frequency [Hz] of the largest peak of the error's spectrum about its mean (uniform
+    ticks); None for fewer than 16 samples or a constant error."""
+    if t.size < 16:
+        return None
+    e = error - np.mean(error)
+    power = np.abs(np.fft.rfft(e)) ** 2
+    if not np.any(power[1:] > 0.0):
+        return None
+    freqs = np.fft.rfftfreq(e.size, float(t[1] - t[0]))
+    return float(freqs[1 + int(np.argmax(power[1:]))])
 
 
 def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:

@@ -46,6 +46,7 @@ from excavsim.analysis.scoring import (
 )
 from excavsim.files.atomic import write_all_atomic
 from excavsim.files.jsonable import jsonable
+from excavsim.model.joints import JOINTS
 from excavsim.sim.backend import Backend, default_backend
 from excavsim.sim.result import Result
 
@@ -393,13 +394,38 @@ def machine_force_tracking_claim(runs: Mapping[str, dict], windows: Windows) -> 
     }
     for key, label in _OTHER_LEVELLING:
         additional[f"{label}, machine force"] = _entry(runs[key], runs[key]["force"]["machine"])
-    return _force_claim(
+    claim = _force_claim(
         "machine-force-tracking",
         run,
         "machine",
         "paper-levelling (W1 = 0.2, W2 = 0.3), outer loop on the machine's force",
         windows,
         additional,
+    )
+    if claim.holds or claim.reason is None or "did not cover" in claim.reason:
+        return claim
+    return dataclasses.replace(claim, reason=claim.reason + " " + _servo_cause(run))
+
+
+def _servo_cause(run: dict) -> str:
+    """The servos' part in what remains: the force error's dominant frequency and the stroke
+    servos' worst margins on the path (``analysis.servo_margins``, the linearised loops)."""
+    from excavsim.analysis.servo_margins import servo_margins
+    from excavsim.config.scenario import load_scenario
+
+    block = run["force"]["machine"]["scoring"] or {}
+    freqs = block.get("dominant_frequency_Hz") or [None, None]
+    margins = servo_margins(load_scenario("paper-levelling"), n_poses=11)
+    worst = []
+    for j, joint in enumerate(JOINTS):
+        _, m = margins.worst(j)
+        worst.append(f"{joint} GM {m.gain_margin_db:.1f} dB / PM {m.phase_margin_deg:.0f} deg")
+    shown = ", ".join(f"{a} {f:.2f} Hz" for a, f in zip("xy", freqs, strict=True) if f is not None)
+    return (
+        f"The error's dominant frequency: {shown}; the stroke servos' worst margins on the path "
+        f"(`excavsim margins paper-levelling`): {'; '.join(worst)}. An oscillation at a few Hz "
+        "with a servo loop below 6 dB / 45 deg is that servo's limit cycle, which an outer force "
+        "loop cannot remove (docs/parts/controllers.md, servo margins and design)."
     )
 
 
