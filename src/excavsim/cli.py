@@ -548,7 +548,8 @@ def _servo_margin_warning(sc) -> str:
     return (
         "stroke servo below GM 6 dB / PM 45 deg on the path (linearised): "
         + "; ".join(found)
-        + f" (excavsim margins {sc.name}; excavsim tune designs gains that hold)"
+        + f" (excavsim margins {sc.name}; excavsim tune designs gains that hold, at a lower "
+        "bandwidth: docs/parts/controllers.md)"
     )
 
 
