@@ -431,3 +431,18 @@ def test_a_runs_warnings_go_into_its_row_not_onto_the_terminal(levelling, capsys
     assert warned[1].startswith("time-delay estimation is unstable on this path: rho(I - D^-1 D~)")
     assert table.column_names.index("warnings") == table.column_names.index("reason") + 1
     assert "UserWarning" not in capsys.readouterr().err
+
+
+def test_an_optional_switch_the_file_leaves_out_can_be_set_and_varied():
+    """controller.reference_timing and [controller.force_feedback] are not in the built-in files:
+    --set adds them, and a grid varies them like any switch."""
+    from excavsim.study.variation import make_plan, parse_grid, with_settings
+
+    s = load_scenario("realistic-levelling")
+    on = with_settings(s, ["controller.force_feedback.enabled=true"])
+    assert on.controller.force_feedback.enabled and not s.controller.force_feedback.enabled
+    plan = make_plan(
+        s, vary=[parse_grid("controller.reference_timing=aligned,next-tick", "--vary")]
+    )
+    built = [plan.variants.build(v, i) for i, v in enumerate(plan.values)]
+    assert [b.controller.reference_timing.value for b in built] == ["aligned", "next-tick"]

@@ -2035,6 +2035,7 @@ _ADDABLE = {
     for s in SCHEMA
     if s.form in ("text", "choice", "bool") and (s.optional or s.table in _OPTIONAL_TABLES)
 }
+ADDABLE_KEYS = frozenset(_ADDABLE)  # for the sweep KEYs (study.variation)
 
 
 def _set_existing(data: dict, parts: list[str], value: Any, key: str, where: str) -> None:

@@ -267,8 +267,11 @@ def resolve(scenario: Scenario, key: str) -> Target:
     else:
         data = parse_toml(scenario.source)
         default = _default_window(scenario, data, parts, key)
+        switch = _default_switch(scenario, data, parts)
         if default is not None:  # with_value writes it into [scoring] (make_plan)
             path, unit, nominal = ("scoring", parts[1], "value"), "s", default
+        elif switch is not None:  # an optional switch the file leaves out (make_plan adds it)
+            path, unit, nominal = tuple(parts), None, switch
         else:
             path, unit = _walk(data, parts, key, "")
             nominal = _get(data, path)
@@ -281,6 +284,29 @@ def resolve(scenario: Scenario, key: str) -> Target:
             raise SweepError(f"{key}: index {i} out of range; {shown} has {len(value)} values")
         value = value[i]
     return Target(key, base, path, index, copy.deepcopy(value), unit)
+
+
+def _default_switch(scenario: Scenario, data: Mapping, parts: Sequence[str]) -> Any:
+    """The value of an optional switch (a choice, a bool, a text: ``Scenario.with_value`` may add
+    it) that the file leaves out, as the file would write it; None otherwise."""
+    from excavsim.config.scenario import ADDABLE_KEYS, KEYS
+
+    key = ".".join(parts)
+    if key not in ADDABLE_KEYS:
+        return None
+    node: Any = data
+    for part in parts:
+        if not isinstance(node, Mapping) or part not in node:
+            break
+        node = node[part]
+    else:
+        return None  # the file gives it: an ordinary key
+    field = KEYS[key].field
+    assert field is not None
+    value: Any = scenario
+    for name in field.split("."):
+        value = getattr(value, name)
+    return value.value if isinstance(value, enum.Enum) else value
 
 
 def _default_window(
@@ -456,6 +482,9 @@ def make_plan(
             # with_value writes the override slot (and its unit) the variants then fill in.
             whole = _get(scenario.machine_file_data(), target.path[1:])
             probe = probe.with_value(target.base_key, whole)
+        elif _default_switch(probe, parse_toml(probe.source), target.path) is not None:
+            # an optional switch the file leaves out: with_value adds it for the variants
+            probe = probe.with_value(target.base_key, target.nominal)
         elif target.path[0] == "scoring" and probe.scoring is not None:
             # a window left to the default rule: with_value writes it (in s) for the variants
             if target.path[1] not in parse_toml(probe.source).get("scoring", {}):
