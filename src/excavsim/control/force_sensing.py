@@ -32,10 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from excavsim.model import compiled_plant as cp
-from excavsim.model.dynamics import gravity_law, mass_matrix_law, velocity_products_law
 from excavsim.model.hydraulic_laws import cylinder_force_law
 from excavsim.model.kernel import kernel
-from excavsim.model.kinematics import tip_jacobian_law
+from excavsim.model.kinematics import link_sines, tip_jacobian_law
 from excavsim.model.layout import Field, Layout
 
 
@@ -142,24 +141,11 @@ def pressure_estimate(P, F, M, x, scratch):
     length = scratch[0]
     arm = scratch[1]
     cp.cylinder_geometry(P, q, length, arm)
-    ph2 = q[0] + q[1]
-    ph3 = ph2 + q[2]
-    s1, co1 = math.sin(q[0]), math.cos(q[0])
-    s2, co2 = math.sin(ph2), math.cos(ph2)
-    s3, co3 = math.sin(ph3), math.cos(ph3)
-    # the relative angles' terms of D and h from the absolute ones (as compiled_plant)
-    cq2, sq2 = co2 * co1 + s2 * s1, s2 * co1 - co2 * s1
-    cq3, sq3 = co3 * co2 + s3 * s2, s3 * co2 - co3 * s2
-    cq23, sq23 = co3 * co1 + s3 * s1, s3 * co1 - co3 * s1
-    d11, d12, d13, d22, d23, d33 = mass_matrix_law(
-        P[cp.RB_D], P[cp.RB_D + 1], P[cp.RB_D + 2], P[cp.RB_K], P[cp.RB_K + 1], P[cp.RB_K + 2],
-        cq2, cq3, cq23,
-    )  # fmt: skip
+    s1, co1, s2, co2, s3, co3 = link_sines(q)
     w1, w2, w3 = x[cp.X_THETA_DOT], x[cp.X_THETA_DOT + 1], x[cp.X_THETA_DOT + 2]
-    h1, h2, h3 = velocity_products_law(
-        P[cp.RB_K], P[cp.RB_K + 1], P[cp.RB_K + 2], sq2, sq3, sq23, w1, w2, w3
+    d11, d12, d13, d22, d23, d33, h1, h2, h3, g1, g2, g3 = cp.rigid_body_terms(
+        P, s1, co1, s2, co2, s3, co3, w1, w2, w3
     )
-    g1, g2, g3 = gravity_law(P[cp.RB_G], P[cp.RB_G + 1], P[cp.RB_G + 2], co1, co2, co3)
     primed = M[_PRIMED] != 0.0
     a1 = (w1 - M[_PREV_RATE]) / F[_PERIOD] if primed else 0.0
     a2 = (w2 - M[_PREV_RATE + 1]) / F[_PERIOD] if primed else 0.0

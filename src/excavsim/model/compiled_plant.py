@@ -165,6 +165,26 @@ def bucket_length_and_arm(P, cos_t3, sin_t3):
 
 
 @inline_kernel
+def rigid_body_terms(P, s1, co1, s2, co2, s3, co3, w1, w2, w3):
+    """The terms of Eq. (3) at a state: D (D11, D12, D13, D22, D23, D33) [kg m^2], h (3) and G (3)
+    [N m] (model.dynamics' laws), from sin/cos of the absolute link angles and the joint rates."""
+    # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
+    cq2 = co2 * co1 + s2 * s1
+    sq2 = s2 * co1 - co2 * s1
+    cq3 = co3 * co2 + s3 * s2
+    sq3 = s3 * co2 - co3 * s2
+    cq23 = co3 * co1 + s3 * s1
+    sq23 = s3 * co1 - co3 * s1
+    # d_i, k_a, k_b, k_c and g_i precomputed in P
+    d1, d2, d3 = P[RB_D], P[RB_D + 1], P[RB_D + 2]
+    ka, kb, kc = P[RB_K], P[RB_K + 1], P[RB_K + 2]
+    D11, D12, D13, D22, D23, D33 = dynamics.mass_matrix_law(d1, d2, d3, ka, kb, kc, cq2, cq3, cq23)
+    h1, h2, h3 = dynamics.velocity_products_law(ka, kb, kc, sq2, sq3, sq23, w1, w2, w3)
+    G1, G2, G3 = dynamics.gravity_law(P[RB_G], P[RB_G + 1], P[RB_G + 2], co1, co2, co3)
+    return D11, D12, D13, D22, D23, D33, h1, h2, h3, G1, G2, G3
+
+
+@inline_kernel
 def rigid_acceleration(
     P, E, s1, co1, s2, co2, s3, co3, w1, w2, w3, tau1, tau2, tau3, kx, ky, bx, by, xe, xed
 ):
@@ -175,19 +195,9 @@ def rigid_acceleration(
     at the tip. Returns (3 floats).
     """
     l1, l2, l3 = P[LINK_LENGTH], P[LINK_LENGTH + 1], P[LINK_LENGTH + 2]
-    # relative-angle terms from the absolute ones: theta2 = phi2 - phi1, theta3 = phi3 - phi2
-    cq2 = co2 * co1 + s2 * s1
-    sq2 = s2 * co1 - co2 * s1
-    cq3 = co3 * co2 + s3 * s2
-    sq3 = s3 * co2 - co3 * s2
-    cq23 = co3 * co1 + s3 * s1
-    sq23 = s3 * co1 - co3 * s1
-    # the terms of Eq. (3) (model.dynamics); d_i, k_a, k_b, k_c and g_i precomputed in P
-    d1, d2, d3 = P[RB_D], P[RB_D + 1], P[RB_D + 2]
-    ka, kb, kc = P[RB_K], P[RB_K + 1], P[RB_K + 2]
-    D11, D12, D13, D22, D23, D33 = dynamics.mass_matrix_law(d1, d2, d3, ka, kb, kc, cq2, cq3, cq23)
-    h1, h2, h3 = dynamics.velocity_products_law(ka, kb, kc, sq2, sq3, sq23, w1, w2, w3)
-    G1, G2, G3 = dynamics.gravity_law(P[RB_G], P[RB_G + 1], P[RB_G + 2], co1, co2, co3)
+    D11, D12, D13, D22, D23, D33, h1, h2, h3, G1, G2, G3 = rigid_body_terms(
+        P, s1, co1, s2, co2, s3, co3, w1, w2, w3
+    )
     # environment (Eq. 24 or the fixed ground): tau_e = J_xy^T F_e enters with a minus sign
     if E[C_ACTIVE] != 0.0:
         j11, j12, j13, j21, j22, j23 = kinematics.tip_jacobian_law(
