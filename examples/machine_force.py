@@ -22,21 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 import excavsim
-
-
-def _errors(result, window) -> dict[str, tuple[float, float]]:
-    t = result.t
-    inside = (t >= window[0]) & (t <= window[1])
-    out = {}
-    for axis in "xy":
-        desired = result[f"desired_force_{axis}"][inside]
-        error = result[f"force_{axis}"][inside] - desired
-        scale = float(np.mean(np.abs(desired)))
-        out[axis] = (
-            100.0 * float(np.mean(error)) / scale,
-            100.0 * float(np.sqrt(np.mean(error**2))) / scale,
-        )
-    return out
+from excavsim.analysis.scoring import machine_force_error_percent
 
 
 def study(name: str = "realistic-levelling") -> dict[str, dict[str, tuple[float, float]]]:
@@ -54,7 +40,7 @@ def study(name: str = "realistic-levelling") -> dict[str, dict[str, tuple[float,
     table = {}
     for label, scenario in variants.items():
         result = excavsim.simulate(scenario)
-        table[label] = _errors(result, scenario.scoring.force)
+        table[label] = machine_force_error_percent(result, scenario.scoring.force)
     return table
 
 

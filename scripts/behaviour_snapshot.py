@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import excavsim
+from excavsim.study.variation import with_settings
 
 BASELINE = Path(__file__).resolve().parent.parent / "tests" / "data" / "behaviour_baseline.json"
 RELATIVE_TOLERANCE = 1e-12
@@ -60,12 +61,12 @@ def run_record(result) -> dict:
 
 
 def scenario_records(backends=("compiled", "reference"), changes=()) -> dict:
-    """Records of every built-in scenario, each with the ``changes`` (KEY, VALUE) applied."""
+    """Records of every built-in scenario, each with the ``changes`` (``KEY=VALUE`` as ``--set``
+    takes them) applied."""
     out = {}
     for name in excavsim.builtin_scenarios():
         scenario = excavsim.load_scenario(name)
-        for key, value in changes:
-            scenario = scenario.with_value(key, value)
+        scenario = with_settings(scenario, changes, "--with")
         for backend in backends:
             result = excavsim.simulate(scenario, backend=excavsim.Backend(backend))
             out[f"{name}/{backend}"] = run_record(result)
@@ -132,7 +133,7 @@ def main() -> int:
         "earlier behaviour, controller.reference_timing=next-tick); skips reproduce",
     )
     args = parser.parse_args()
-    changes = [tuple(c.split("=", 1)) for c in args.changes]
+    changes = args.changes
     if changes:
         if args.store:
             parser.error("--with compares only; it cannot --store")

@@ -2,7 +2,8 @@
 
 For each scenario (default: the built-in ones with an environment), the mean and RMS error of the
 machine's contact force (``force_x``, ``force_y``) against F_d on the scenario's force window, and
-the RMS error after the motion, as docs/model.md quotes them:
+the RMS error after the motion, as docs/model.md quotes them (the time-weighted statistics of
+``Result.metrics()``, :func:`excavsim.analysis.scoring.machine_force_error_percent`):
 
     .venv/bin/python scripts/machine_force.py
     .venv/bin/python scripts/machine_force.py realistic-levelling --with controller.reference_timing=next-tick
@@ -13,25 +14,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
 import excavsim
-
-
-def machine_force_errors(result, window) -> dict[str, tuple[float, float]]:
-    """Per axis, (mean, RMS) error of the machine's force against F_d on ``window``, % of |F_d|."""
-    t = result.t
-    inside = (t >= window[0]) & (t <= window[1])
-    out = {}
-    for axis in "xy":
-        desired = result[f"desired_force_{axis}"][inside]
-        error = result[f"force_{axis}"][inside] - desired
-        scale = float(np.mean(np.abs(desired)))
-        out[axis] = (
-            100.0 * float(np.mean(error)) / scale,
-            100.0 * float(np.sqrt(np.mean(error**2))) / scale,
-        )
-    return out
+from excavsim.analysis.scoring import machine_force_error_percent
+from excavsim.study.variation import with_settings
 
 
 def main() -> int:
@@ -39,19 +24,24 @@ def main() -> int:
     parser.add_argument(
         "scenarios", nargs="*", help="names or files (default: the built-ins in contact)"
     )
-    parser.add_argument("--with", dest="changes", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument(
+        "--with",
+        dest="changes",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a change as --set takes it (a value in the file's unit, true/false, a choice)",
+    )
     args = parser.parse_args()
     names = args.scenarios or [
         n for n in excavsim.builtin_scenarios() if excavsim.load_scenario(n).environment.enabled
     ]
     for name in names:
         scenario = excavsim.load_scenario(name)
-        for change in args.changes:
-            key, value = change.split("=", 1)
-            scenario = scenario.with_value(key, value)
+        scenario = with_settings(scenario, args.changes, "--with")
         result = excavsim.simulate(scenario)
-        inside = machine_force_errors(result, scenario.scoring.force)
-        after = machine_force_errors(result, scenario.scoring.after_motion)
+        inside = machine_force_error_percent(result, scenario.scoring.force)
+        after = machine_force_error_percent(result, scenario.scoring.after_motion)
         stop = "" if result.stop is None else f"  stopped at {result.stop.time:.2f} s"
         cells = "  ".join(
             f"{a}: mean {inside[a][0]:+6.1f} rms {inside[a][1]:5.1f} after-motion rms {after[a][1]:5.1f}"

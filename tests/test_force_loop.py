@@ -6,8 +6,6 @@ oscillates."""
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import control
 import numpy as np
@@ -15,10 +13,8 @@ import pytest
 
 import excavsim
 from excavsim.analysis import force_loop as fl
+from excavsim.analysis.scoring import machine_force_error_percent
 from excavsim.control.force_feedback import force_correction_law
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
-from machine_force import machine_force_errors  # noqa: E402
 
 PLANT = fl.ForceLoopPlant(
     mass=2000.0,
@@ -75,13 +71,13 @@ def _with_loop(name, gain=None):
 
 def test_the_designed_loop_makes_the_machine_track_its_force():
     s = _with_loop("realistic-levelling")
-    off = machine_force_errors(
+    off = machine_force_error_percent(
         excavsim.simulate(s.with_value("controller.force_feedback.enabled", False)),
         s.scoring.force,
     )
     r = excavsim.simulate(s)
-    on = machine_force_errors(r, s.scoring.force)
-    after = machine_force_errors(r, s.scoring.after_motion)
+    on = machine_force_error_percent(r, s.scoring.force)
+    after = machine_force_error_percent(r, s.scoring.after_motion)
     for axis in "xy":
         assert abs(on[axis][0]) < 5.0 and on[axis][1] < 10.0, on  # % of |F_d|
         assert after[axis][1] < 15.0, after
@@ -96,5 +92,5 @@ def test_a_gain_the_model_calls_unstable_oscillates():
     s = _with_loop("realistic-levelling", 30.0)
     with pytest.warns(UserWarning, match="force loop x: k_F = 30 1/s leaves a gain margin of -"):
         r = excavsim.simulate(s)
-    errors = machine_force_errors(r, s.scoring.force)
+    errors = machine_force_error_percent(r, s.scoring.force)
     assert errors["x"][1] > 100.0, errors

@@ -147,6 +147,20 @@ def _dominant_frequency(t: np.ndarray, error: np.ndarray) -> float | None:
     return float(freqs[1 + int(np.argmax(power[1:]))])
 
 
+def machine_force_error_percent(result: Result, window) -> dict[str, tuple[float, float]]:
+    """Per axis ``"x"``, ``"y"``: (mean, RMS) of the machine's force error F_e - F_d on
+    ``window`` (:func:`metrics.force_error_stats`), in % of |F_d| (the 10 % / 20 % rule of
+    :func:`force_axis_verdicts`, as a fraction of the desired force)."""
+    force = np.column_stack([result["force_x"], result["force_y"]])
+    desired = np.column_stack([result["desired_force_x"], result["desired_force_y"]])
+    stats = metrics.force_error_stats(result.t, force, desired, window)
+    scale = np.abs(desired[0])
+    return {
+        axis: (100.0 * float(stats.mean[a] / scale[a]), 100.0 * float(stats.rms[a] / scale[a]))
+        for a, axis in enumerate("xy")
+    }
+
+
 def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
     """Figures of merit of a Cartesian run (JSON-ready; lengths in mm, forces in N).
 
