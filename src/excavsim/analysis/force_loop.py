@@ -15,7 +15,8 @@ force in the loop"):
 * the integral ``k_F / s``.
 
 The open loop is ``L(s) = k_F / s * S(s) T_m(s) F(s) e^{-s delta}``; :func:`margins` gives its gain
-and phase margins from its frequency response (``tests/test_force_loop.py`` holds them to
+and phase margins from its frequency response (the crossings the servo margins use;
+``tests/test_force_loop.py`` holds them to
 python-control's on a Pade form of the delay), :func:`design_gain` the largest k_F that keeps both margins at
 least :data:`GAIN_MARGIN_DB` and :data:`PHASE_MARGIN_DEG`. They are larger than the 6 dB / 45 deg
 asked of the servos because S is the crudest part of the model: it stands for the three servos,
@@ -29,6 +30,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from excavsim.analysis.servo_margins import scaled_margins
 
 GAIN_MARGIN_DB = 10.0  # [dB] the designed loop's least gain margin
 PHASE_MARGIN_DEG = 60.0  # [deg] the designed loop's least phase margin
@@ -94,36 +97,13 @@ def _grid(period: float) -> np.ndarray:
 
 def margins(plant: ForceLoopPlant, gain: float) -> LoopMargins:
     """The outer loop's margins at integral gain ``gain`` [1/s], from its frequency response up
-    to the Nyquist frequency (first gain crossover and first -180 deg crossing; linear
-    interpolation in log frequency between grid points)."""
+    to the Nyquist frequency (the crossings of :func:`servo_margins.scaled_margins`). The loop's
+    phase falls from -90 deg through one -180 deg crossing: the gain margin is -|L| there in dB,
+    negative when |L| > 1 (an unstable loop: by how much k_F must shrink)."""
     w = _grid(plant.period)
-    response = plant.open_loop(gain, w)
-    magnitude = np.maximum(np.abs(response), 1e-300)
-    phase = np.degrees(np.unwrap(np.angle(response)))
-    logw = np.log10(w)
-
-    def crossing(values, level):
-        below = np.nonzero(values < level)[0]
-        if below.size == 0 or below[0] == 0:
-            return None
-        i = below[0]
-        f = (level - values[i - 1]) / (values[i] - values[i - 1])
-        return i, f
-
-    c = crossing(np.log10(magnitude), 0.0)
-    if c is None:
-        wc, pm = math.nan, math.inf
-    else:
-        i, f = c
-        wc = 10 ** (logw[i - 1] + f * (logw[i] - logw[i - 1]))
-        pm = 180.0 + phase[i - 1] + f * (phase[i] - phase[i - 1])
-    p = crossing(phase, -180.0)
-    if p is None:
-        gm = math.inf
-    else:
-        i, f = p
-        gm = -20.0 * (np.log10(magnitude[i - 1]) + f * np.log10(magnitude[i] / magnitude[i - 1]))
-    return LoopMargins(float(gm), float(pm), float(wc))
+    upper, lower, pm, wc, _ = scaled_margins(plant.open_loop(gain, w), w, [1.0])
+    gm = upper[0] if math.isfinite(upper[0]) else -lower[0]
+    return LoopMargins(float(gm), float(pm[0]), float(wc[0]))
 
 
 @functools.lru_cache(maxsize=256)
