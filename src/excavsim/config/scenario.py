@@ -2026,7 +2026,23 @@ def _plain(value: Any) -> Any:
 #: The optional keys whose absence means "derive it" (their field is None when left out).
 _OPTIONAL_WITHOUT_DEFAULT = {s.field for s in SCHEMA if s.optional and s.default is None}
 #: The sections a file may leave out (their defaults are the dataclasses' own).
-_OPTIONAL_TABLES = ("controller.force_feedback", "force_sensor")
+def _optional_tables() -> frozenset[str]:
+    """The tables of SCHEMA whose Scenario field has a default (what _read_part does with a
+    section the file leaves out)."""
+    found = set()
+    for table in {spec.table for spec in SCHEMA if spec.table}:
+        cls: Any = Scenario
+        *parents, name = table.split(".")
+        for part in parents:
+            cls = _field_types(cls).get(part)
+        if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+            continue
+        if name in {f.name for f in dataclasses.fields(cls)} and _has_default(cls, name):
+            found.add(table)
+    return frozenset(found)
+
+
+_OPTIONAL_TABLES = _optional_tables()
 #: The keys with_value may add when the file leaves them out: the plain values (texts, choices,
 #: switches; a quantity needs its unit, so it must be in the file) that are optional or belong to
 #: a section that is (the section is made with them).
