@@ -239,11 +239,11 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
         machine = forces["machine"]
         keep = (t >= fw[0]) & (t <= fw[1])
         if np.all(np.isfinite(sensed[keep])):
-            error = sensed - machine
+            stats = metrics.force_error_stats(t, sensed, machine, fw)  # sensed - true
             out["force_sensing_error"] = {
                 "window_s": list(fw),
-                "mean_error_N": [float(metrics.mean(t, error[:, a], fw)) for a in (0, 1)],
-                "rms_error_N": [float(metrics.rms(t, error[:, a], fw)) for a in (0, 1)],
+                "mean_error_N": np.asarray(stats.mean, dtype=float).tolist(),
+                "rms_error_N": np.asarray(stats.rms, dtype=float).tolist(),
             }
     return out
 
