@@ -10,16 +10,9 @@ import tomllib
 
 import pytest
 
+from cli_run import invoke
 from excavsim import cli
 from excavsim.config.scenario import builtin_scenarios, builtin_source
-
-
-def invoke(capsys, *args):
-    """Run ``excavsim *args`` in-process through the console entry point: (code, stdout, stderr)."""
-    with pytest.raises(SystemExit) as exc:
-        cli.main(list(args))
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 def one_error_line(err: str) -> str:

@@ -8,7 +8,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from excavsim import cli
+from cli_run import invoke
 from excavsim.analysis.scoring import run_metrics, windows_for
 from excavsim.config.scenario import load_scenario
 from excavsim.sim.backend import Backend
@@ -262,13 +262,6 @@ def test_worker_processes_and_a_local_dask_cluster_equal_one_worker(levelling):
 
 
 # --------------------------------------------------------------------------------- the CLI
-def invoke(capsys, *args):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(list(args))
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
-
-
 @pytest.fixture(scope="module")
 def scenario_file(levelling, tmp_path_factory):
     path = tmp_path_factory.mktemp("scenario") / "short.toml"

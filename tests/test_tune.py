@@ -9,16 +9,9 @@ import numpy as np
 import pytest
 
 import excavsim
-from excavsim import cli
+from cli_run import invoke
 from excavsim.analysis import servo_design as sd
 from excavsim.analysis import servo_margins as sm
-
-
-def invoke(capsys, *args):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(list(args))
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
 
 
 @pytest.fixture(scope="module")
