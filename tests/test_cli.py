@@ -125,7 +125,7 @@ def test_out_that_is_a_file_is_bad_input(capsys, tmp_path):
     target.write_text("keep me")
     code, _, err = invoke(capsys, "run", "step-arm", "--out", str(target))
     assert code == 2
-    assert "not a directory" in one_error_line(err)
+    assert "not a folder" in one_error_line(err)
     assert target.read_text() == "keep me"
 
 

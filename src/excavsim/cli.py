@@ -11,9 +11,17 @@
     excavsim scenarios                            the built-in scenarios
     excavsim show NAME                            a built-in's TOML, to copy and edit
 
-Exit codes: 0 done; 1 a run left the model's valid range (the Stop message is printed); 2 bad input
-(unknown scenario, invalid scenario or machine file, bad option), reported on one line of stderr,
-without a traceback and before any file is written.
+Exit codes (the same for every command; docs/parts/reliability.md):
+
+* 0 done;
+* 1 a run left the model's valid range (the Stop message is printed);
+* 2 bad input or an unusable output path: an unknown scenario, an invalid scenario or machine file,
+  a bad option, an ``--out`` that is a file, under a file, not writable, or a disk that fills up
+  while writing. One line on stderr, no traceback, and no output file changed or left half
+  written (every file is written to a temporary name and renamed when complete);
+* 3 an internal error (a bug): one line naming a log file that holds the traceback;
+  ``excavsim --debug COMMAND ...`` (or ``EXCAVSIM_DEBUG=1``) shows the traceback instead;
+* 130 interrupted (Ctrl-C or SIGTERM).
 
 ``sweep`` exits 0 when every run is in its table, including runs that left the valid range (rows
 with status ``stopped`` and the reason); 130 when interrupted (the finished chunks are kept, and
@@ -29,7 +37,12 @@ from __future__ import annotations
 import enum
 import json
 import math
+import os
 import sys
+import tempfile
+import threading
+import time
+import traceback
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
@@ -49,7 +62,7 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-from excavsim.files.atomic import write_text_atomic
+from excavsim.files.atomic import Writer, write_all_atomic, write_text_atomic
 
 app = typer.Typer(
     name="excavsim",
@@ -59,8 +72,30 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+EXIT_DONE = 0
 EXIT_STOPPED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+
+#: Set by ``excavsim --debug``: an internal error shows its traceback instead of a log file.
+_debug = False
+
+
+@app.callback()
+def _options(
+    debug: Annotated[
+        bool,
+        typer.Option(
+            "--debug",
+            help="On an internal error (exit 3), print the Python traceback instead of writing "
+            "it to a log file (also EXCAVSIM_DEBUG=1).",
+        ),
+    ] = False,
+) -> None:
+    """Simulate an electro-hydraulic excavator and the controllers of Reginald & Seo."""
+    global _debug
+    _debug = _debug or debug
 
 
 class OutputFormat(enum.Enum):
@@ -110,9 +145,40 @@ def _fail(exc: BadInput) -> typer.Exit:
     return typer.Exit(EXIT_BAD_INPUT)
 
 
-def _check_out_dir(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise BadInput(f"--out {out}: exists and is not a directory")
+def _check_out_dir(out: Path, option: str = "--out") -> None:
+    """Refuse an output folder that cannot be made or written, before any work is done.
+
+    The folder need not exist (it is made when the results are written); its nearest existing
+    ancestor must be a writable folder.
+    """
+    existing = out
+    while not existing.exists() and existing.parent != existing:
+        existing = existing.parent
+    if existing.exists() and not existing.is_dir():
+        where = "exists and is not a folder" if existing == out else f"{existing} is a file"
+        raise BadInput(f"{option} {out}: {where}; give a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise BadInput(
+            f"{option} {out}: {existing} is not writable (permission denied or a read-only file "
+            "system)"
+        )
+
+
+def _storage_message(exc: OSError, target: object = None) -> str:
+    """One line for a file the system refused to read or write."""
+    name = exc.filename if exc.filename is not None else target
+    reason = exc.strerror or type(exc).__name__
+    return f"cannot write {name}: {reason}" if name is not None else f"storage: {reason}"
+
+
+@contextmanager
+def _writing(target: object):
+    """Turn a refused write (full disk, permission, read-only, not a folder) into
+    :class:`BadInput` (one line, exit 2); the atomic writers leave nothing half written."""
+    try:
+        yield
+    except OSError as exc:
+        raise BadInput(_storage_message(exc, target)) from None
 
 
 def _progress() -> Progress:
@@ -149,7 +215,8 @@ def reproduce(
             def progress(description: str, fraction: float) -> None:
                 bar.update(task, description=description, completed=fraction)
 
-            report = rep.reproduce(out, quick=quick, progress=progress)
+            with _writing(out):
+                report = rep.reproduce(out, quick=quick, progress=progress)
     except BadInput as exc:
         raise _fail(exc) from None
     table = Table(title="Claims of Section 4" + (" (QUICK run)" if report.quick else ""))
@@ -172,10 +239,6 @@ def reproduce(
 
 
 # --- run ----------------------------------------------------------------------------------------
-
-
-def _write_json(path: Path, data: object) -> None:
-    write_text_atomic(path, json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
 def _metric_rows(m: dict) -> list[tuple[str, str]]:
@@ -309,20 +372,29 @@ def run(
     # the windows the metrics were scored on (the overview shades the same); none for a stroke step
     m["windows_s"] = None if windows is None else {k: list(v) for k, v in asdict(windows).items()}
     suffix = "" if result.ok else ".stopped"
-    out_dir.mkdir(parents=True, exist_ok=True)
     signals = out_dir / f"signals{suffix}.{fmt.value}"
-    {
+    write_signals = {
         OutputFormat.CSV: result.to_csv,
         OutputFormat.PARQUET: result.to_parquet,
         OutputFormat.MAT: result.to_mat,
-    }[fmt](signals)
+    }[fmt]
     metrics_path = out_dir / f"metrics{suffix}.json"
-    _write_json(metrics_path, jsonable(m))
-    written = [signals, metrics_path]
+    metrics_text = json.dumps(jsonable(m), indent=2, allow_nan=False) + "\n"
+    writers: dict[str | Path, Writer] = {
+        signals: write_signals,
+        metrics_path: lambda tmp: tmp.write_text(metrics_text, encoding="utf-8"),
+    }
     if figure:
         from excavsim.viz import plots
 
-        written.append(plots.save(plots.overview(result), out_dir / f"overview{suffix}.png"))
+        overview = out_dir / f"overview{suffix}.png"
+        writers[overview] = plots.writer(plots.overview(result), overview)
+    try:
+        with _writing(out_dir):  # all of the run's files, or none of them
+            out_dir.mkdir(parents=True, exist_ok=True)
+            written = write_all_atomic(writers)
+    except BadInput as exc:
+        raise _fail(exc) from None
     table = Table(title=f"{sc.name}" + ("" if result.ok else " (STOPPED)"))
     table.add_column("metric")
     table.add_column("value")
@@ -603,6 +675,7 @@ def tune(
             target = out if out is not None else Path("out") / f"{sc.name}-tuned.toml"
             if target.exists() and target.is_dir():
                 raise BadInput(f"--out {target}: is a directory; give a .toml file")
+            _check_out_dir(target.parent)
             if poses < 2:
                 raise BadInput(f"--poses {poses}: must be at least 2")
             with _progress() as bar:
@@ -612,10 +685,11 @@ def tune(
                 except ValueError as exc:
                     raise BadInput(f"scenario {sc.name!r}: {exc}") from None
                 tuned = tuned_scenario(sc, design)
+        with _writing(target):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(target, tuned.source)
     except BadInput as exc:
         raise _fail(exc) from None
-    target.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(target, tuned.source)
     console = _stdout()
     console.print(_margin_table(f"{sc.name}: the scenario's servo gains", design.before))
     console.print(_margin_table(f"{sc.name}: designed gains", design.margins))
@@ -663,9 +737,10 @@ def margins(
                 found = servo_margins(sc, n_poses=poses)
             except ValueError as exc:
                 raise BadInput(f"scenario {sc.name!r}: {exc}") from None
+        with _writing(out_dir):
+            written = write_report(found, out_dir, sc.name)
     except BadInput as exc:
         raise _fail(exc) from None
-    written = write_report(found, out_dir, sc.name)
     console = _stdout()
     console.print(
         _margin_table(f"{sc.name}: stroke servo margins ({len(found.poses.q)} poses)", found)
@@ -684,6 +759,9 @@ def main(argv: list[str] | None = None) -> None:
     Usage errors (unknown command or option, bad option value) are printed on one line of stderr
     with exit code 2, instead of click's multi-line usage block.
     """
+    global _debug
+    _debug = bool(os.environ.get("EXCAVSIM_DEBUG"))
+    _terminate_like_interrupt()
     command = typer.main.get_command(app)
     try:
         code = command.main(args=argv, prog_name="excavsim", standalone_mode=False)
@@ -694,8 +772,50 @@ def main(argv: list[str] | None = None) -> None:
             _error(exc.format_message())
         raise SystemExit(EXIT_BAD_INPUT) from None
     except typer.Abort:
-        raise SystemExit(130) from None
-    raise SystemExit(code if isinstance(code, int) else 0)
+        raise SystemExit(EXIT_INTERRUPTED) from None
+    except OSError as exc:  # a storage fault no command caught: still one line, exit 2
+        if _debug:
+            raise
+        _error(_storage_message(exc))
+        raise SystemExit(EXIT_BAD_INPUT) from None
+    except Exception as exc:  # a bug: one line and a log file with the traceback
+        if _debug:
+            raise
+        _error(
+            f"internal error: {_one_line(f'{type(exc).__name__}: {exc}')[:300]} ({_crash_log()})"
+        )
+        raise SystemExit(EXIT_INTERNAL) from None
+    raise SystemExit(code if isinstance(code, int) else EXIT_DONE)
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _terminate_like_interrupt() -> None:
+    """SIGTERM (what ``timeout``, ``kill`` and batch schedulers send) ends a command as Ctrl-C
+    does: the atomic writers leave no partial file, a sweep keeps its finished chunks, exit 130."""
+    import signal
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+
+
+def _crash_log() -> str:
+    """Write the current exception's traceback to a log file; where it is, in words."""
+    text = (
+        f"excavsim internal error, {time.strftime('%Y-%m-%d %H:%M:%S')}\n"
+        f"command: {' '.join(sys.argv)}\n\n{traceback.format_exc()}"
+    )
+    folder = Path(tempfile.gettempdir()) / "excavsim-logs"
+    path = folder / f"error-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(path, text, fsync=False)
+    except OSError:
+        sys.stderr.write(text)
+        return "the traceback is above; please report it"
+    return f"the traceback is in {path}; please report it, or rerun with excavsim --debug"
 
 
 if __name__ == "__main__":  # pragma: no cover

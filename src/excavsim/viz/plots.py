@@ -22,7 +22,7 @@ architecture (Mode A) the force loop closes through the machine and its own forc
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -60,14 +60,19 @@ def _new_figure(size=_SIZE, rows: int = 1) -> tuple[Figure, list[Axes]]:
     return fig, list(axes)
 
 
+def writer(fig: Figure, path: str | Path, dpi: int = 120) -> Callable[[Path], object]:
+    """``write(tmp)``: ``fig`` in the format of ``path``'s suffix, for the atomic writers of
+    :mod:`excavsim.files.atomic` (which hand it a temporary name)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    return lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi)
+
+
 def save(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     """Write ``fig`` to ``path`` (format from the suffix) via a temporary name, then rename.
 
     An interrupted write leaves no half-written file under ``path``.
     """
-    path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
-    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+    return write_atomic(path, writer(fig, path, dpi))
 
 
 def _scenario(result: Result) -> str:
