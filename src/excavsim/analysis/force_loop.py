@@ -95,15 +95,21 @@ def _grid(period: float) -> np.ndarray:
     return np.logspace(math.log10(top) - 6.0, math.log10(top), 2401)
 
 
-def margins(plant: ForceLoopPlant, gain: float) -> LoopMargins:
-    """The outer loop's margins at integral gain ``gain`` [1/s], from its frequency response up
-    to the Nyquist frequency (the crossings of :func:`servo_margins.scaled_margins`). The loop's
-    phase falls from -90 deg through one -180 deg crossing: the gain margin is -|L| there in dB,
-    negative when |L| > 1 (an unstable loop: by how much k_F must shrink)."""
-    w = _grid(plant.period)
-    upper, lower, pm, wc, _ = scaled_margins(plant.open_loop(gain, w), w, [1.0])
+def response_margins(open_loop, period: float) -> LoopMargins:
+    """The margins of a loop ``open_loop(w)`` -> L(j w) from its frequency response up to the
+    Nyquist frequency pi/period (the crossings of :func:`servo_margins.scaled_margins`). The
+    loop's phase falls through one -180 deg crossing: the gain margin is -|L| there in dB,
+    negative when |L| > 1 (an unstable loop: by how much the gain must shrink)."""
+    w = _grid(period)
+    upper, lower, pm, wc, _ = scaled_margins(open_loop(w), w, [1.0])
     gm = upper[0] if math.isfinite(upper[0]) else -lower[0]
     return LoopMargins(float(gm), float(pm[0]), float(wc[0]))
+
+
+def margins(plant: ForceLoopPlant, gain: float) -> LoopMargins:
+    """The outer loop's margins at integral gain ``gain`` [1/s] (:func:`response_margins`; its
+    phase falls from -90 deg)."""
+    return response_margins(lambda w: plant.open_loop(gain, w), plant.period)
 
 
 @functools.lru_cache(maxsize=256)

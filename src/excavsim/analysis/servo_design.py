@@ -22,9 +22,11 @@ With ``pressure_feedback=True`` the dynamic pressure feedback (control.pressure_
 designed first, per cylinder, and the PI on the plants with it closed
 (docs/parts/controllers.md, "Dynamic pressure feedback"):
 
-* ``omega_pf = PF_CUTOFF_FRACTION`` (0.2) times the lowest omega_h of the three cylinders along
-  the path: the high-pass then passes the hydraulic mode with about 11 deg of lead and removes
-  the steady load pressure (holding, a steady contact force);
+* ``omega_pf``: each of ``PF_CUTOFF_FRACTIONS`` (0.2, 0.5, 1, 2) times the lowest omega_h of the
+  three cylinders along the path is tried (one cutoff serves all three), with the K_pf below and
+  the PI designed on it; the cutoff whose slowest cylinder has the highest worst crossover wins
+  (a low corner removes a steady load pressure sooner, a high one adds less phase lag near an
+  omega_h close to the spool's: the arm's damping needs about omega_h, the boom's less);
 * ``K_pf``: the smallest value of a log grid for which the least damped mode of the sampled
   plant with the feedback (:func:`~excavsim.analysis.servo_margins.hydraulic_damping`, the PI
   open) has ``zeta >= PF_TARGET_DAMPING`` (0.3) at every pose; when no value reaches it, the one
@@ -65,7 +67,7 @@ _SUBSET = 5  # the search starts on every 5th pose and adds the poses that then 
 #: damped mode, the cutoff as a fraction of the lowest omega_h, the smallest worthwhile gain in
 #: damping, and the grid of K_pf [V/Pa].
 PF_TARGET_DAMPING = 0.3
-PF_CUTOFF_FRACTION = 0.2
+PF_CUTOFF_FRACTIONS = (0.2, 0.5, 1.0, 2.0)
 PF_MIN_GAIN = 1.5
 _PF_GAINS = np.logspace(-9.0, -6.0, 31)
 
@@ -313,26 +315,47 @@ def design_servo(
     kpf = np.array(sv.pressure_feedback_gain, dtype=float)
     cutoff = float(sv.pressure_feedback_cutoff)
     damping_before, damping_after = np.full(3, np.nan), np.full(3, np.nan)
+
+    def designs(kpf, cutoff):
+        """The PI design of each cylinder on the plants with the feedback (K_pf, omega_pf)."""
+        plants = [
+            [
+                p.with_pressure_feedback(kpf[j], cutoff) if kpf[j] else p
+                for row in bare
+                for p in row[j]
+            ]
+            for j in range(3)
+        ]
+        found = [
+            design_cylinder(plants[j], period, gain_margin_db, phase_margin_deg, corner_ratio)
+            for j in range(3)
+        ]
+        return plants, found
+
     if pressure_feedback:
-        cutoff = float(
-            f"{PF_CUTOFF_FRACTION * min(p.omega_h for row in bare for c in row for p in c):.3g}"
-        )
-        for j in range(3):
-            plants_j = [p for row in bare for p in row[j]]
-            kpf[j], damping_before[j], damping_after[j] = design_pressure_feedback(
-                plants_j, period, cutoff
-            )
+        lowest = min(p.omega_h for row in bare for c in row for p in c)
+        best = None
+        for fraction in PF_CUTOFF_FRACTIONS:
+            cut = float(f"{fraction * lowest:.3g}")
+            gains, before_j, after_j = np.zeros(3), np.full(3, np.nan), np.full(3, np.nan)
+            for j in range(3):
+                plants_j = [p for row in bare for p in row[j]]
+                gains[j], before_j[j], after_j[j] = design_pressure_feedback(plants_j, period, cut)
+            plants_found = designs(gains, cut)
+            score = min(f[2] if f is not None else 0.0 for f in plants_found[1])
+            if best is None or score > best[0]:
+                best = (score, cut, gains, before_j, after_j, plants_found)
+        assert best is not None
+        _, cutoff, kpf, damping_before, damping_after, (cylinder_plants, found_all) = best
         if not np.any(kpf):
             cutoff = 0.0
-    per_pose = []
-    for i, q in enumerate(poses.q):
-        dirs = poses.directions[i] if direction == "path" else np.full(3, "both", dtype=object)
-        per_pose.append(sm.pose_plants(machine, q, dirs, kpf, cutoff))
+    else:
+        cylinder_plants, found_all = designs(kpf, cutoff)
     task = _task_directions(scenario, poses)
     cylinders = []
     for j in range(3):
-        plants = [p for row in per_pose for p in row[j]]
-        found = design_cylinder(plants, period, gain_margin_db, phase_margin_deg, corner_ratio)
+        plants = cylinder_plants[j]
+        found = found_all[j]
         kp_old, ki_old = float(sv.proportional_gain[j]), float(sv.integral_gain[j])
         kff_old = float(sv.feedforward_gain[j])
         if found is None:
@@ -427,8 +450,9 @@ def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Sce
         text = (
             f"designed by excavsim tune: least damped mode zeta >= {PF_TARGET_DAMPING:g} "
             f"where reachable (worst before {np.round(design.damping_before, 3).tolist()}, "
-            f"after {np.round(design.damping_after, 3).tolist()}), omega_pf = "
-            f"{PF_CUTOFF_FRACTION:g} min omega_h"
+            f"after {np.round(design.damping_after, 3).tolist()}), omega_pf of "
+            f"{', '.join(f'{f:g}' for f in PF_CUTOFF_FRACTIONS)} min omega_h the one that lets "
+            "the slowest PI be fastest"
         )
         for key in ("pressure_feedback_gain", "pressure_feedback_cutoff"):
             out = out.with_source(f"controller.servo.{key}", text)
