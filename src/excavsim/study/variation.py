@@ -49,6 +49,9 @@ import numpy as np
 from excavsim.config.scenario import SCORING_WINDOWS, Scenario
 from excavsim.files.toml_reader import copy_tree, parse_toml
 
+#: The largest seed: the table stores it as a signed 64-bit integer (2^63 - 1).
+MAX_SEED = 2**63 - 1
+
 
 class SweepError(ValueError):
     """A sweep that cannot run as asked: a malformed spec, an empty range, N <= 0; one line."""
@@ -467,8 +470,12 @@ def make_plan(
             raise SweepError(f"--samples {samples}: must be a whole number >= 1")
         if seed is None:
             seed = 0
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise SweepError(f"--seed {seed}: must be a whole number >= 0")
+        if (
+            isinstance(seed, bool)
+            or not isinstance(seed, int | np.integer)
+            or not 0 <= seed <= MAX_SEED
+        ):  # the table's seed column is a 64-bit integer
+            raise SweepError(f"--seed {seed}: must be a whole number from 0 to 2^63 - 1")
         samples, seed = int(samples), int(seed)
     elif samples is not None:
         raise SweepError("--samples is only for --random sweeps; a grid has one run per point")
