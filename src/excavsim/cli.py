@@ -350,7 +350,7 @@ def _sweep_rows(table, elapsed_s: float, ran: int) -> list[tuple[str, str]]:
     rows = [
         ("runs", f"{len(status)} in the table ({ran} simulated now in {elapsed_s:.1f} s{rate})")
     ]
-    for name in ("complete", "stopped", "invalid"):
+    for name in ("complete", "stopped", "invalid", "refused"):
         rows.append((name, str(status.count(name))))
     causes = [c for c in table.column("stop_cause").to_pylist() if c]
     for cause in sorted(set(causes)):

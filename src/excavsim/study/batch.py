@@ -94,7 +94,11 @@ def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[
         return row
     with warnings.catch_warnings(record=True) as caught:  # into the row, not onto the terminal
         warnings.simplefilter("always")
-        result = simulate(scenario, backend=Backend.COMPILED)
+        try:
+            result = simulate(scenario, backend=Backend.COMPILED)
+        except Exception as exc:  # refused at set-up (no holding state, ...): a row, not an abort
+            row.update(status="refused", reason=refusal(exc), warnings=warning_text(caught))
+            return row
     row["warnings"] = warning_text(caught)
     if result.stop is not None:
         stop = result.stop
@@ -109,6 +113,13 @@ def run_one(variants: Variants, seed: int | None, run_id: int, values: Sequence[
     _flatten({k: v for k, v in metrics.items() if k not in _DROPPED}, "", flat)
     row.update(flat)
     return row
+
+
+def refusal(exc: Exception) -> str:
+    """The reason of a refused run on one line: the message of the simulator's error (a
+    ValueError, as its set-up checks raise), other errors with their type in front."""
+    message = " ".join(str(exc).split())
+    return message if isinstance(exc, ValueError) else f"{type(exc).__name__}: {message}"
 
 
 def warning_text(caught: Sequence[warnings.WarningMessage]) -> str | None:

@@ -75,7 +75,7 @@ def _axis_label(key: str, manifest: dict) -> str:
 def _counts(status: list[str]) -> str:
     n = len(status)
     parts = [f"{n} runs"]
-    for s in ("complete", "stopped", "invalid"):
+    for s in ("complete", "stopped", "invalid", "refused"):
         k = status.count(s)
         if k or s == "complete":
             parts.append(f"{k} {s}")
