@@ -16,8 +16,8 @@ Exit codes: 0 done; 1 a run left the model's valid range (the Stop message is pr
 without a traceback and before any file is written.
 
 ``sweep`` exits 0 when every run is in its table, including runs that left the valid range (rows
-with status ``stopped`` and the reason); 130 when interrupted (the finished chunks are kept, and
-``--resume`` continues).
+with status ``stopped`` and the reason); 130 when interrupted by Ctrl-C or SIGTERM (the workers are
+ended, the finished chunks are kept, and ``--resume`` continues).
 
 A run that stops early writes its truncated record under names that say so,
 ``signals.stopped.<ext>`` and ``metrics.stopped.json`` (``"complete": false`` and the Stop message
@@ -429,6 +429,7 @@ def sweep(
 
     from excavsim.config.scenario import load_scenario
     from excavsim.study import batch as sw
+    from excavsim.study.interrupt import Terminated, sigterm_as_interrupt
     from excavsim.study.variation import with_settings
 
     state: dict = {}
@@ -460,7 +461,7 @@ def sweep(
         with _bad_input():
             if dask is not None:
                 client = sw.connect(dask)
-            with bar:
+            with bar, sigterm_as_interrupt():  # SIGTERM (timeout, a scheduler) as Ctrl-C
                 table = sw.sweep(
                     sc,
                     vary=vary or None,
@@ -476,10 +477,11 @@ def sweep(
                 )
     except BadInput as exc:
         raise _fail(exc) from None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         done = state.get("done", 0)
         kept = f" in {target}.parts" if target is not None else ""
-        _error(f"interrupted: {done} runs kept{kept}; continue with the same command and --resume")
+        how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        _error(f"{how}: {done} runs kept{kept}; continue with the same command and --resume")
         raise typer.Exit(130) from None
     finally:
         if client is not None:

@@ -15,14 +15,18 @@ The KEY syntax, the sampling and how a variant is built: :mod:`excavsim.study.va
 validated like a file, simulated with the compiled closed loop (:func:`excavsim.sim.simulate.simulate`,
 no Python per step) and scored by :func:`excavsim.analysis.scoring.run_metrics`. A row holds the run id,
 its status (``complete``, ``stopped``: it left the model's valid range, ``invalid``: the variant is
-not a valid scenario), the reason, its warnings, the varied values, the seed and every metric, flattened to
+not a valid scenario, ``refused``: the simulator refused it at set-up, e.g. no holding state), the
+reason, its warnings, the varied values, the seed and every metric, flattened to
 dotted column names (``tracking_error_rms_mm.norm``, ``force.model.scoring.mean_error_N[1]``).
 
-Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default; one
-worker runs in this process) or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a
-scheduler address). With ``out`` every finished chunk is written at once (:mod:`excavsim.study.store`),
-so an interrupted sweep keeps its chunks and ``resume=True`` runs only the missing ones; the merged
-table and its summary figure (:mod:`excavsim.study.figures`) are written beside each other.
+Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default, or
+this process when the sweep is small: :data:`IN_PROCESS_BELOW_S`; one worker runs in this process)
+or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a scheduler address). With
+``out`` the sweep holds the output's lock (:mod:`excavsim.study.lock`: one sweep at a time) and
+every finished chunk is written at once (:mod:`excavsim.study.store`), so an interrupted sweep
+keeps its chunks and ``resume=True`` runs only the missing ones; the merged table and its summary
+figure (:mod:`excavsim.study.figures`) are written beside each other. An interrupt or an error
+ends the worker processes at once; the runs in flight are lost, the written chunks kept.
 
 Why processes and not threads: the kernel releases the GIL, but each run also has ~4 ms of Python
 (its variant, setup, signals and metrics) beside ~12.5 ms in the kernel; threads measured no
@@ -32,12 +36,15 @@ faster than processes on 2 cores and would stop scaling on more (docs/parts/swee
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import ctypes
 import hashlib
 import importlib
 import math
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -60,6 +67,7 @@ Progress = Callable[[int, int], None]
 
 _MAX_CHUNK = 50  # runs per chunk at most: ~1 s of work for a 10-s run, so little is lost on a stop
 _DROPPED = {"scenario", "complete", "stop"}  # metrics the leading columns already say
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h: the signal a process gets when its parent dies
 
 
 # ------------------------------------------------------------------------------------ one run
@@ -135,9 +143,20 @@ def run_chunk(
     return [run_one(variants, seed, run_id, values) for run_id, values in runs]
 
 
-def _quiet_worker() -> None:
-    """Pool worker start: Ctrl-C is the parent's to handle (it stops the sweep between chunks)."""
+def _worker_start(parent: int) -> None:
+    """Pool worker start: Ctrl-C and SIGTERM are the parent's to handle (it ends the workers; a
+    terminal's Ctrl-C and ``timeout``'s SIGTERM reach the whole process group), and on Linux the
+    worker is killed with its parent, so a killed sweep leaves no orphans running."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):  # no prctl: the parent still ends its workers itself
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
 
 
 # ------------------------------------------------------------------------------------ executors
@@ -155,6 +174,9 @@ class _Serial:
     def release(self):
         pass
 
+    def terminate(self):
+        pass
+
     def close(self):
         pass
 
@@ -165,7 +187,9 @@ class _Local:
     def __init__(self, n: int):
         ctx = multiprocessing.get_context("spawn")
         self.manager = None
-        self.pool = cf.ProcessPoolExecutor(n, mp_context=ctx, initializer=_quiet_worker)
+        self.pool = cf.ProcessPoolExecutor(
+            n, mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),)
+        )
 
     def submit(self, fn, *args):
         return self.pool.submit(fn, *args)
@@ -178,6 +202,12 @@ class _Local:
         # the pool's manager thread joins the worker processes; shutdown(wait=False) forgets it
         self.manager = getattr(self.pool, "_executor_manager_thread", None)
         self.pool.shutdown(wait=False)
+
+    def terminate(self):
+        """End the workers now (an interrupt or an error): their runs in flight are lost anyway."""
+        for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+            with contextlib.suppress(OSError, ValueError):
+                process.kill()
 
     def close(self):
         self.pool.shutdown(wait=True, cancel_futures=True)
@@ -200,6 +230,9 @@ class _Dask:
         return as_completed(futures)
 
     def release(self):
+        pass
+
+    def terminate(self):
         pass
 
     def close(self):
@@ -298,11 +331,13 @@ def sweep(
         combined as a Cartesian product (:mod:`excavsim.study.variation`)
     random : random axes, ``["KEY=LO:HI", "KEY=normal:MEAN:SD", "KEY=-20%:+20%"]``; not with ``vary``
     samples : number of random runs; ``seed`` (default 0) seeds them
-    workers : local worker processes (default: every core); 1 runs in this process
+    workers : local worker processes (default: every core, or this process when the estimated
+        serial time is below :data:`IN_PROCESS_BELOW_S`); 1 runs in this process
     client : a ``dask.distributed.Client`` or a scheduler address: run the chunks there instead
     out : the results table (``.parquet``); chunks go to ``<out>.parts/`` while the sweep runs,
         the summary figure to ``<out>`` with ``.png``. None: nothing is written.
-    resume : continue the sweep already under ``out`` (the same sweep, checked), skipping its runs
+    resume : continue the sweep already under ``out`` (the same sweep, checked), skipping its runs;
+        another sweep writing ``out`` at the same time is refused (:mod:`excavsim.study.lock`)
     progress : called as ``progress(done, total)`` after each chunk; an exception it raises stops
         the sweep (the chunks written so far stay)
     chunk_size : runs per chunk (default: up to 50, at least 4 chunks per worker, smaller toward
@@ -314,8 +349,15 @@ def sweep(
     pyarrow.Table sorted by ``run_id``; the sweep's definition in the schema metadata
     (``excavsim.sweep``), the varied KEYs' units in their fields' metadata.
 
-    Raises :class:`SweepError` or :class:`ScenarioError` (one line) before any run for bad input.
+    Raises :class:`SweepError` or :class:`ScenarioError` (one line) before any run for bad input
+    (a ``seed`` outside 0 to 2^63 - 1, an ``out`` another sweep holds, an unguarded script with
+    workers); :class:`~excavsim.study.faults.StorageError`, a :class:`SweepError`, when ``out``
+    cannot be written (read-only, permission denied, under a file, a full disk).
     """
+    from excavsim.study.main_guard import in_worker_bootstrap
+
+    if in_worker_bootstrap():  # a worker importing a script that calls sweep() unguarded
+        raise SystemExit(1)  # quietly: the parent reports the dead worker on one line
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     plan = make_plan(base, parse_axes(vary, "grid"), parse_axes(random, "random"), samples, seed)
     if workers is not None and (
@@ -328,12 +370,23 @@ def sweep(
         raise SweepError(f"--chunk-size {chunk_size}: must be a whole number >= 1")
     if resume and out is None:
         raise SweepError("resume needs out, the results file of the sweep to continue")
-    from excavsim.study.store import ChunkStore
-
     manifest = _manifest(plan, base)
-    if out is not None and figure_path(out) == Path(out):
+    if out is None:
+        return _connected(plan, manifest, None, client, workers, progress, chunk_size, None, False)
+    from excavsim.study.lock import output_lock
+    from excavsim.study.store import ChunkStore, parts_dir, remove_leftovers
+
+    out = Path(out)
+    if figure_path(out) == out:
         raise SweepError(f"--out {out}: the table needs another suffix than the figure's .png")
-    store = ChunkStore(out, manifest, resume) if out is not None else None
+    with output_lock(out):  # the checks below and every write: one sweep at a time on out
+        remove_leftovers(out, out, parts_dir(out), figure_path(out))
+        store = ChunkStore(out, manifest, resume)
+        return _connected(plan, manifest, store, client, workers, progress, chunk_size, out, figure)
+
+
+def _connected(plan, manifest, store, client, workers, progress, chunk_size, out, figure):
+    """:func:`_run` with ``client`` connected first when it is an address (closed after)."""
     own_client = isinstance(client, str)
     if own_client:
         client = connect(client)
@@ -344,14 +397,31 @@ def sweep(
             client.close()
 
 
+#: What a run of a sweep costs in this process, per plant step (a 10-s run at h = 0.5 ms, 20 000
+#: steps, took 17-19 ms serial on the 2-core machine: kernel, set-up and metrics together).
+SECONDS_PER_STEP = 1e-6
+#: Below this estimated serial time a sweep with ``workers`` unset runs in this process: starting
+#: worker processes costs ~0.7 s on every core (docs/parts/sweeps.md), which 2 workers win back
+#: only on about 1.5 s of runs and more on a loaded machine (24 10-s runs: 3.1 s in the process,
+#: 4.7 s on 2 workers; 100 runs: 8.7 s and 9.1 s, with the cores shared).
+IN_PROCESS_BELOW_S = 2.0
+
+
+def estimated_seconds(manifest: Mapping, n_runs: int) -> float:
+    """The serial time of ``n_runs`` runs of the sweep: runs x plant steps x SECONDS_PER_STEP."""
+    steps = manifest["duration_s"] / manifest["plant_step_s"]
+    return n_runs * steps * SECONDS_PER_STEP
+
+
 def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figure) -> pa.Table:
     units = manifest["units"]
+    done_ids = store.finished_ids() if store is not None else set()
+    todo = [i for i in range(len(plan)) if i not in done_ids]
     n_workers = workers or default_workers()
     if client is not None:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-
-    done_ids = store.finished_ids() if store is not None else set()
-    todo = [i for i in range(len(plan)) if i not in done_ids]
+    elif workers is None and estimated_seconds(manifest, len(todo)) < IN_PROCESS_BELOW_S:
+        n_workers = 1  # small: faster here than on freshly started workers
     size = chunk_size or max(1, min(_MAX_CHUNK, math.ceil(len(todo) / (4 * n_workers))))
     guided = 0 if chunk_size else n_workers
     rows: list[dict] = []
@@ -360,9 +430,9 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
     if progress is not None:
         progress(done, total)
     if todo:
+        executor = _executor(client, n_workers, len(todo), size)
         if store is not None:
             store.start()
-        executor = _executor(client, n_workers, len(todo), size)
         if out is not None and figure and not isinstance(executor, _Serial):
             # matplotlib's import (~0.3 s) while the workers run, not after the last run
             threading.Thread(
@@ -387,9 +457,9 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
                     chunk = future.result()
                 except BrokenProcessPool:
                     raise SweepError(
-                        "a worker process died before finishing its runs; from a script, call "
-                        "sweep() under if __name__ == '__main__': (the spawned workers import the "
-                        "script), or give workers=1"
+                        "a worker process died before finishing its runs (killed, out of "
+                        "memory, or a script calling sweep() outside if __name__ == "
+                        "'__main__':); the finished runs are kept: continue with --resume"
                     ) from None
                 if store is not None:
                     store.write(chunk)
@@ -400,6 +470,9 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, figu
                     progress(done, total)
             executor.release()  # every run is in: the workers exit while the table is merged
             return _finish(store, rows, manifest, units, out, figure)
+        except BaseException:  # Ctrl-C, SIGTERM, a full disk: end the workers, keep the chunks
+            executor.terminate()
+            raise
         finally:
             for f in futures:
                 f.cancel()
@@ -416,10 +489,12 @@ def _finish(store, rows, manifest, units, out, figure) -> pa.Table:
     else:
         table = with_metadata(rows_to_table(rows), manifest, units)
     if out is not None and figure:
+        from excavsim.study.faults import storage
         from excavsim.study.figures import summary_figure
         from excavsim.viz import plots
 
-        plots.save(summary_figure(table), figure_path(out))
+        with storage(out, "write", figure_path(out)):
+            plots.save(summary_figure(table), figure_path(out))
     return table
 
 
@@ -428,6 +503,9 @@ def _executor(client, n_workers: int, n_runs: int, size: int):
         return _Dask(client)
     if n_workers == 1 or n_runs <= size:
         return _Serial()
+    from excavsim.study.main_guard import check_main_guard
+
+    check_main_guard()  # before any worker starts: each would re-run an unguarded script
     return _Local(min(n_workers, math.ceil(n_runs / size)))
 
 

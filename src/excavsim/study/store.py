@@ -2,15 +2,25 @@
 
 For ``--out results.parquet`` the finished chunks go to ``results.parquet.parts/`` as
 ``part-NNNNN.parquet`` (one row per run), each written under a temporary name and renamed, beside
-``sweep.json``, the sweep's definition (the manifest). An interrupted sweep keeps every chunk it
-finished; resuming checks the manifest is the same sweep and skips the run ids already in the
-chunks. When every run is in, the chunks are merged, sorted by ``run_id``, into ``results.parquet``
-(the manifest in its schema metadata under ``excavsim.sweep``) and the ``.parts`` folder is removed.
+``sweep.json``, the sweep's definition (the manifest; the folder appears with it, renamed into
+place). An interrupted sweep keeps every chunk it finished; resuming checks the manifest is the
+same sweep and skips the run ids already in the chunks. When every run is in, the chunks are
+merged, sorted by ``run_id``, into ``results.parquet`` (the manifest in its schema metadata under
+``excavsim.sweep``) and the ``.parts`` folder is removed (renamed away first, so it is there whole
+or not at all).
+
+A :class:`ChunkStore` is opened under the output's lock (:mod:`excavsim.study.lock`), so its
+checks and its writes are never raced by another sweep; opening it removes what a killed sweep on
+the same ``out`` left behind: its temporary files (:func:`remove_leftovers`) and a ``.parts``
+folder whose merge had already written the table. Read and write errors are
+:class:`~excavsim.study.faults.StorageError` (one line).
 """
 
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -19,7 +29,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from excavsim.files.atomic import TEMPORARY_GLOB, write_atomic, write_text_atomic
+from excavsim.files.atomic import TEMPORARY_GLOB, temporary_name, write_atomic, write_text_atomic
+from excavsim.study.faults import storage
 from excavsim.study.variation import SweepError
 
 MANIFEST_KEY = b"excavsim.sweep"
@@ -32,6 +43,39 @@ LEADING = (
 def parts_dir(out: Path) -> Path:
     """The folder of a sweep's chunk files, ``<out>.parts``."""
     return out.with_name(out.name + ".parts")
+
+
+def temporaries_of(target: Path) -> list[Path]:
+    """The temporary files (and folders) :func:`~excavsim.files.atomic.temporary_name` gave
+    ``target``, ``.<name>.<pid>-<12 hex>.tmp`` beside it: none of another target's."""
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.\d+-[0-9a-f]{{12}}\.tmp")
+    if not target.parent.is_dir():
+        return []
+    return [p for p in target.parent.iterdir() if pattern.fullmatch(p.name)]
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def remove_leftovers(out: Path, *targets: Path) -> None:
+    """Remove what a killed sweep writing ``targets`` left: their temporary files (a table or
+    figure cut off mid-write, a ``.parts`` folder cut off mid-removal). Only under the lock."""
+    for target in targets:
+        for path in temporaries_of(target):
+            with storage(out, "remove the leftover", path):
+                _remove(path)
+
+
+def _discard(out: Path, folder: Path) -> None:
+    """Remove ``folder``: renamed to a temporary name first, so it is whole or gone."""
+    trash = temporary_name(folder)
+    with storage(out, "remove", folder):
+        os.replace(folder, trash)
+        shutil.rmtree(trash)
 
 
 def _differs(old: Mapping, new: Mapping) -> str:
@@ -87,6 +131,7 @@ class ChunkStore:
 
     Opening checks, before anything is written: without ``resume``, neither ``out`` nor its
     ``.parts`` folder may exist; with ``resume``, what exists must be this sweep (same manifest).
+    Open it only under the output's lock (:func:`excavsim.study.lock.output_lock`).
     """
 
     def __init__(self, out: str | Path, manifest: Mapping, resume: bool):
@@ -99,7 +144,7 @@ class ChunkStore:
         self._earlier: list[pa.Table] = []
         self._written: list[pa.Table] = []
         self._next_part = 0
-        if self.out.exists() and self.out.is_dir():
+        if self.out.is_dir():
             raise SweepError(
                 f"--out {self.out}: is a folder; give a file name like results.parquet"
             )
@@ -111,23 +156,27 @@ class ChunkStore:
                         "remove it"
                     )
             return
-        if self.parts.exists():
+        if self.out.exists():  # the merged table: the sweep is complete
+            self.complete_table = self._read_complete()
+            if self.parts.exists():  # the merge was cut off before it removed the chunks
+                _discard(self.out, self.parts)
+        elif self.parts.exists():
             self._check(self._read_manifest(), str(self.parts / "sweep.json"))
             files = self._chunk_files()
-            self._earlier = [pq.read_table(f) for f in files]
+            self._earlier = [self._read_chunk(f) for f in files]
             self._next_part = 1 + max((int(f.stem.split("-")[1]) for f in files), default=-1)
-        elif self.out.exists():
-            try:
+
+    def _read_complete(self) -> pa.Table:
+        try:
+            with storage(self.out, "read", self.out):
                 table = pq.read_table(self.out)
-            except (OSError, pa.ArrowException) as exc:
-                raise SweepError(
-                    f"--resume: {self.out}: not a readable Parquet file ({exc})"
-                ) from None
-            old = manifest_of(table)
-            if old is None:
-                raise SweepError(f"--resume: {self.out}: not the table of an excavsim sweep")
-            self._check(old, str(self.out))
-            self.complete_table = table
+        except pa.ArrowException as exc:
+            raise SweepError(f"--resume: {self.out}: not a readable Parquet file ({exc})") from None
+        old = manifest_of(table)
+        if old is None:
+            raise SweepError(f"--resume: {self.out}: not the table of an excavsim sweep")
+        self._check(old, str(self.out))
+        return table
 
     def _read_manifest(self) -> dict:
         path = self.parts / "sweep.json"
@@ -136,6 +185,15 @@ class ChunkStore:
         except (OSError, ValueError):
             raise SweepError(
                 f"--resume: {path}: missing or unreadable; remove {self.parts}"
+            ) from None
+
+    def _read_chunk(self, path: Path) -> pa.Table:
+        try:
+            with storage(self.out, "read", path):
+                return pq.read_table(path)
+        except pa.ArrowException as exc:
+            raise SweepError(
+                f"--resume: {path}: not a readable Parquet file ({exc}); remove it"
             ) from None
 
     def _check(self, old: Mapping, where: str) -> None:
@@ -147,14 +205,21 @@ class ChunkStore:
             )
 
     def start(self) -> None:
-        """Create the ``.parts`` folder and its manifest (idempotent)."""
-        self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.parts.mkdir(exist_ok=True)
-        path = self.parts / "sweep.json"
-        if not path.exists():
-            write_text_atomic(path, json.dumps(self.manifest, indent=2) + "\n")
-        for stale in self.parts.glob(TEMPORARY_GLOB):  # a chunk cut off mid-write
-            stale.unlink(missing_ok=True)
+        """Create the ``.parts`` folder with its manifest, whole or not at all (idempotent)."""
+        if self.parts.exists():
+            for stale in self.parts.glob(TEMPORARY_GLOB):  # a chunk cut off mid-write
+                with storage(self.out, "remove the leftover", stale):
+                    stale.unlink(missing_ok=True)
+            return
+        new = temporary_name(self.parts)
+        with storage(self.out, "create", self.parts):
+            try:
+                new.mkdir()
+                text = json.dumps(self.manifest, indent=2) + "\n"
+                write_text_atomic(new / "sweep.json", text)
+                os.replace(new, self.parts)
+            finally:
+                shutil.rmtree(new, ignore_errors=True)  # only if the rename did not happen
 
     def _chunk_files(self) -> list[Path]:
         return sorted(self.parts.glob("part-*.parquet")) if self.parts.exists() else []
@@ -174,7 +239,8 @@ class ChunkStore:
         """Write one chunk of rows under the next free part number; returns its path."""
         path = self.parts / f"part-{self._next_part:05d}.parquet"
         table = rows_to_table(rows)
-        _write_table(table, path)
+        with storage(self.out, "write", path):
+            _write_table(table, path)
         self._next_part += 1
         self._written.append(table)
         return path
@@ -189,6 +255,7 @@ class ChunkStore:
             if len(set(ids)) != len(ids):
                 raise SweepError(f"{self.parts}: a run id appears twice; remove the folder")
             table = with_metadata(table, self.manifest, units)
-            _write_table(table, self.out)
-            shutil.rmtree(self.parts, ignore_errors=True)
+            with storage(self.out, "write", self.out):
+                _write_table(table, self.out)
+            _discard(self.out, self.parts)
         return table
