@@ -283,7 +283,11 @@ def test_cli_sweep_writes_the_table_and_its_figure(capsys, tmp_path, scenario_fi
     ]
     code, stdout, err = invoke(capsys, *args)
     assert code == 0, err
-    assert sorted(p.name for p in out.parent.iterdir()) == ["results.parquet", "results.png"]
+    assert sorted(p.name for p in out.parent.iterdir()) == [
+        "results.parquet",
+        "results.parquet.lock",  # the (released) lock of the output: study/lock.py
+        "results.png",
+    ]
     table = pq.read_table(out)
     assert table.column(GAIN).to_pylist() == [120.0, 160.0, 200.0]
     assert "RMS contour error" in stdout and "3 in the table" in stdout
