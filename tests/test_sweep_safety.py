@@ -218,6 +218,14 @@ def _wait_for(condition, what: str) -> None:
         time.sleep(0.02)
 
 
+def _running(process: psutil.Process) -> bool:
+    """Alive and not a zombie (an ended child not yet reaped by whoever adopted it)."""
+    try:
+        return process.is_running() and process.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
+
+
 def test_sigterm_ends_the_workers_and_resume_gives_the_uninterrupted_table(
     capsys, tmp_path, scenario_file
 ):
@@ -235,8 +243,7 @@ def test_sigterm_ends_the_workers_and_resume_gives_the_uninterrupted_table(
     line = _one_error_line(err)
     assert "terminated (SIGTERM)" in line and "--resume" in line
     _, alive = psutil.wait_procs(workers, timeout=60)
-    alive = [p for p in alive if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
-    assert alive == [], f"children left running: {alive}"
+    assert [p for p in alive if _running(p)] == [], f"children left running: {alive}"
     kept = list(parts_dir(out).glob("part-*.parquet"))
     assert 1 <= len(kept) < 120 and not out.exists()
     code, _, err = invoke(capsys, *args, "--workers", "1", "--out", str(out), "--resume")
