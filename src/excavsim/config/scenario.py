@@ -64,12 +64,23 @@ from excavsim.analysis.scoring import Windows, default_windows
 from excavsim.control.cascade import Architecture, ReferenceTiming
 from excavsim.control.force_sensing import ForceSensorKind, ForceSensorParams
 from excavsim.control.trajectory import LinePath, PolylinePath
-from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml, parse_toml
+from excavsim.files.bounds import MAX_NAME, MAX_PLANT_STEPS, MAX_TICKS, Bound
+from excavsim.files.toml_reader import (
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    Reader,
+    load_toml,
+    parse_toml,
+    structure_problem,
+)
 from excavsim.files.units import UNITS
 from excavsim.model import kinematics, linkage
 from excavsim.model.environment import MAX_GROUND_VERTICES, FixedGround, Sinusoid, SpringDamper
 from excavsim.model.machine import JOINTS, Machine, MachineError, builtin_machines
 
+# The most vertices of a path (its reach is checked every _SAMPLE_SPACING along it).
+MAX_PATH_POINTS = 256
 # Tip-path samples for the reach check: each segment at this spacing or finer [m].
 _SAMPLE_SPACING = 0.01
 # Relative tolerance of "control_period is a whole multiple of plant_step".
@@ -375,6 +386,8 @@ class KeySpec:
     default: Any = None
     when: str = ""
     meaning: str = ""
+    #: the value's physical range in SI; None: its kind's (excavsim.files.bounds.BOUNDS)
+    bound: Bound | None = None
 
     @property
     def name(self) -> str:
@@ -411,6 +424,9 @@ _STEP = 'path.kind = "stroke-step"'
 _SPRING = 'environment.kind = "spring-damper"'
 _GROUND = 'environment.kind = "fixed-ground"'
 _P, _N, _A = POSITIVE, NON_NEGATIVE, ANY
+#: The range of an inertia-estimate scale D~ = scale diag D(theta0): TDE needs rho(I - D^-1 D~) < 1,
+#: about scale < 2; far beyond it the estimate is not one (and the model's solve fails).
+_SCALE = Bound(1e-3, 100.0, "-")
 
 
 def _q(key: str, field: str | None, kind: str, rule: str, meaning: str, **kw: Any) -> KeySpec:
@@ -703,6 +719,7 @@ SCHEMA: tuple[KeySpec, ...] = (
         "dimensionless",
         _P,
         "Mode B: the model's TDE uses D̃ = scale·diag D(θ0)",
+        bound=_SCALE,
     ),
     KeySpec(
         "controller.servo.kind",
@@ -793,6 +810,7 @@ SCHEMA: tuple[KeySpec, ...] = (
         "dimensionless",
         _P,
         "Mode A: the feed-forward uses D̃ = scale·diag D(θ0)",
+        bound=_SCALE,
     ),
     KeySpec(
         "controller.force_feedback.enabled",
@@ -851,6 +869,7 @@ SCHEMA: tuple[KeySpec, ...] = (
         "seed of the noise (an integer); the same seed gives the same run",
         optional=True,
         default=0.0,
+        bound=Bound(1.0, 2.0**63, "-"),
     ),
     KeySpec(
         "force_sensor.friction_model",
@@ -1203,10 +1222,15 @@ _STEP_KIND = '"stroke-step"'
 
 def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
     r = Reader(origin, ScenarioError, source_required=False)
+    problem = structure_problem(data)
+    if problem:
+        raise ScenarioError(f"{origin}: {problem}")
     r.check_keys(data, "", _TOP_KEYS)
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise r.fail("name", 'missing or empty; give a text, e.g. name = "paper-levelling"')
+    if len(name) > MAX_NAME:
+        raise r.fail("name", f"at most {MAX_NAME} characters, got {len(name)}")
     description = data.get("description", "")
     if not isinstance(description, str):
         raise r.fail("description", f"must be a text, got {description!r}")
@@ -1287,9 +1311,11 @@ def _get(r: Reader, table: Mapping, key: str) -> Any:
         assert spec.choices is not None
         return spec.choices.index(_choice(r, table, key, spec.name, spec.choices))
     if spec.form == "quantity" and not spec.shape:
-        return r.quantity(table, key, spec.name, spec.kind, spec.rule)
+        return r.quantity(table, key, spec.name, spec.kind, spec.rule, spec.bound)
     if spec.form == "quantity" and len(spec.shape) == 1:
-        return r.vector(table, key, spec.name, spec.kind, spec.shape[0], spec.rule, spec.elements)
+        return r.vector(
+            table, key, spec.name, spec.kind, spec.shape[0], spec.rule, spec.elements, spec.bound
+        )
     raise TypeError(f"{key}: a {spec.form} key is read by hand, not by _get")
 
 
@@ -1329,23 +1355,35 @@ def _field_types(cls: type) -> dict[str, Any]:
 
 
 # ----------------------------------------------------------------- machine
+def _short(text: str) -> str:
+    """A text cut to 80 characters for a message."""
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _machine_file(r: Reader, ref: str, folder: Path | None) -> Path:
     """The machine file a scenario names: a path (relative to the scenario's folder) or a
     built-in name."""
     path = Path(ref)
     if not path.is_absolute() and folder is not None:
         path = folder / path
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError) as exc:  # a name too long, a NUL in it
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise r.fail(
+            "machine", f"machine file {_short(str(path))}: cannot be read: {reason}"
+        ) from None
     if ref.endswith(".toml") or "/" in ref or "\\" in ref:
-        if not path.is_file():
-            raise r.fail("machine", f"machine file {path}: no such file")
+        if not is_file:
+            raise r.fail("machine", f"machine file {_short(str(path))}: no such file")
         return path
-    if path.is_file():
+    if is_file:
         return path
     if ref not in builtin_machines():
         raise r.fail(
             "machine",
-            f"{ref!r} is not a built-in machine ({', '.join(builtin_machines())}) nor a file "
-            f"(looked for {path})",
+            f"{_short(ref)!r} is not a built-in machine ({', '.join(builtin_machines())}) nor a "
+            f"file (looked for {_short(str(path))})",
         )
     return Path(str(resources.files("excavsim") / "data" / "machines" / f"{ref}.toml"))
 
@@ -1409,6 +1447,21 @@ def _read_timing(r: Reader, data: Mapping) -> Timing:
             "timing.control_period",
             f"must not exceed timing.duration ({duration:g} s), got {period:g} s",
         )
+    ticks = duration / period
+    if ticks > MAX_TICKS:
+        raise r.fail(
+            "timing.duration",
+            f"the run may have at most {MAX_TICKS} control ticks (the record of each is kept), got "
+            f"{duration:g} s / {period * 1e3:g} ms = {ticks:.0f}; shorten it or lengthen "
+            "timing.control_period",
+        )
+    steps = duration / step
+    if steps > MAX_PLANT_STEPS:
+        raise r.fail(
+            "timing.plant_step",
+            f"the run may take at most {MAX_PLANT_STEPS} plant steps, got {duration:g} s / "
+            f"{step * 1e3:g} ms = {steps:.3g}; lengthen it or shorten timing.duration",
+        )
     return timing
 
 
@@ -1460,6 +1513,8 @@ def _read_points(r: Reader, p: Mapping, kind: PathKind) -> np.ndarray:
         raise r.fail(where, f"value must be a list of [x, y] points, got {values!r}")
     if len(values) < 2:
         raise r.fail(where, f"a path needs at least 2 points, got {len(values)}")
+    if len(values) > MAX_PATH_POINTS:
+        raise r.fail(where, f"a path has at most {MAX_PATH_POINTS} points, got {len(values)}")
     if kind is PathKind.LINE and len(values) != 2:
         raise r.fail(
             where,
@@ -1485,6 +1540,8 @@ def _point_list(r: Reader, where: str, values: list, unit: Any, name: str) -> np
         for j, v in enumerate(point):
             number = r.number(where, v, what=f"{name} {i + 1} {'xy'[j]}")
             points[i, j] = r.convert(where, "length", number, unit)
+            shown = functools.partial("{} {} {} {!r} {}".format, name, i + 1, "xy"[j], v, unit)
+            r.check_bound(where, points[i, j], "length", ANY, shown)
     return points
 
 
@@ -1571,7 +1628,16 @@ def _read_sinusoid(r: Reader, env: Mapping, spec: KeySpec, axis: int) -> Sinusoi
         raise r.fail(where, f"offset must be positive (> 0), got {shown}")
     if offset < 0.0:
         raise r.fail(where, f"offset must not be negative (>= 0), got {shown}")
-    if omega > 0.0 and abs(amplitude) > offset:
+    for part, value, part_kind, part_unit in (
+        ("offset", offset, kind, unit),
+        ("amplitude", amplitude, kind, unit),
+        ("angular_frequency", omega, "angular_frequency", omega_unit),
+    ):
+        r.check_bound(
+            where, value, part_kind, NON_NEGATIVE if part != "amplitude" else ANY,
+            functools.partial("{} {!r} {}".format, part, entry[part], part_unit),
+        )  # fmt: skip
+    if abs(amplitude) > offset:
         raise r.fail(
             where,
             f"the {name} offset + amplitude sin(w t) must stay >= 0: need |amplitude| <= offset, "
@@ -1760,6 +1826,14 @@ def _check_reach(
     below the ground, the tip ends on the ground, so the profile's height under every sample plus
     the rest penetration F_d/k_n is checked instead.
     """
+    reach = float(np.sum(machine.link_length))  # no tip gets farther from the boom foot
+    for i, (x, y) in enumerate(path.points):
+        if math.hypot(x, y) > 2.0 * reach:  # checked first: sampling it would take long
+            raise r.fail(
+                "path.points",
+                f"point {i + 1} ({x:g}, {y:g}) m is {math.hypot(x, y):.4g} m from the boom foot, "
+                f"beyond the machine's reach l1 + l2 + l3 = {reach:.3g} m",
+            )
     shifts: list[tuple[np.ndarray, str]] = [(np.zeros(2), "reference path")]
     if env.enabled and env.ground is not None:
         samples = _samples(path.points)

@@ -3,7 +3,9 @@ scenario files share.
 
 A :class:`Reader` walks a parsed TOML dict, converts each quantity to SI once (:func:`units.to_si`)
 and raises the caller's error class with one line ``"<origin>: <dotted key>: <what is allowed>"``.
-It remembers every ``source`` it reads, keyed by the dotted key.
+It remembers every ``source`` it reads, keyed by the dotted key. Every value is checked against
+its physical range (:mod:`excavsim.files.bounds`) once in SI, and a parsed file against the limits
+of its structure (nesting depth, texts, list lengths) before anything reads it.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from excavsim.files.bounds import BOUNDS, MAX_DEPTH, MAX_INTEGER, MAX_LIST, MAX_TEXT, Bound
 from excavsim.files.units import UNITS, to_si
 
 # Sign rules of a quantity: "+" strictly positive, "0+" not negative, "" any finite value.
@@ -45,15 +48,64 @@ def parse_toml(text: str) -> dict[str, Any]:
     return copy_tree(_parsed(text))
 
 
+#: The largest file read [bytes] (the built-ins are below 10 kB).
+MAX_FILE_BYTES = 1_000_000
+
+
 def load_toml(path: Path, error: type[ValueError], what: str) -> tuple[str, dict[str, Any]]:
-    """Text and parsed content of a TOML file; a one-line ``error`` if it is not valid TOML."""
+    """Text and parsed content of a TOML file; a one-line ``error`` if it cannot be read, is not
+    valid TOML or breaks the limits of :func:`structure_problem`."""
     try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise error(
+                f"{what} file {path}: larger than {MAX_FILE_BYTES} bytes; not a {what} file"
+            )
         raw = path.read_bytes()
+    except (OSError, ValueError) as exc:
+        if isinstance(exc, error):
+            raise
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise error(f"{what} file {path}: cannot be read: {reason}") from None
+    try:
         text = raw.decode("utf-8")
-        return text, parse_toml(text)
+        data = parse_toml(text)
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise error(f"{what} file {path}: not valid TOML (UTF-8 text): {first_line}") from None
+    except RecursionError:
+        raise error(
+            f"{what} file {path}: tables or arrays nested too deeply (at most {MAX_DEPTH} levels)"
+        ) from None
+    problem = structure_problem(data)
+    if problem:
+        raise error(f"{what} file {path}: {problem}")
+    return text, data
+
+
+def structure_problem(tree: Any) -> str:
+    """'' when a parsed file keeps the limits of :mod:`excavsim.files.bounds` (at most MAX_DEPTH
+    levels of tables and lists, texts of at most MAX_TEXT characters, lists of at most MAX_LIST
+    elements), else ``"<dotted key>: <what is allowed>"``. Iterative: a list nested 100,000 deep
+    must not exhaust the stack."""
+    stack: list[tuple[Any, str, int]] = [(tree, "", 0)]
+    while stack:
+        node, where, depth = stack.pop()
+        name = where or "the file"
+        if isinstance(node, str) and len(node) > MAX_TEXT:
+            return f"{name}: a text of at most {MAX_TEXT} characters, got {len(node)}"
+        if isinstance(node, Mapping):
+            items = [(f"{where}.{k}" if where else str(k), v) for k, v in node.items()]
+            items += [(f"{where}.{k}" if where else str(k), k) for k in node]  # the keys' texts
+        elif isinstance(node, list):
+            if len(node) > MAX_LIST:
+                return f"{name}: a list of at most {MAX_LIST} elements, got {len(node)}"
+            items = [(f"{where}[{i}]", v) for i, v in enumerate(node)]
+        else:
+            continue
+        if depth >= MAX_DEPTH:
+            return f"{name}: tables and lists nested at most {MAX_DEPTH} levels deep"
+        stack.extend((sub, value, depth + 1) for sub, value in items)
+    return ""
 
 
 class Reader:
@@ -126,10 +178,17 @@ class Reader:
         return entry
 
     def number(self, where: str, value: Any, what: str | Callable[[], str] = "value") -> float:
-        """A finite TOML number (not a bool); ``what`` (or ``what()``) names it in a message."""
+        """A finite TOML number (not a bool, no integer beyond 2^63); ``what`` (or ``what()``)
+        names it in a message."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             name = what() if callable(what) else what
-            raise self.fail(where, f"{name} must be a number, got {value!r}")
+            raise self.fail(where, f"{name} must be a number, got {_shown(value)}")
+        if isinstance(value, int) and abs(value) > MAX_INTEGER:
+            name = what() if callable(what) else what
+            raise self.fail(
+                where,
+                f"{name} must be at most 2^63 in size, got {_shown(value)} ({len(str(value))} digits)",
+            )
         if not math.isfinite(value):
             name = what() if callable(what) else what
             raise self.fail(where, f"{name} must be finite, got {value!r}")
@@ -148,14 +207,35 @@ class Reader:
         if rule == NON_NEGATIVE and si < 0.0:
             raise self.fail(where, f"must not be negative (>= 0), got {shown()}")
 
+    def check_bound(
+        self, where: str, si: float, kind: str, rule: str, shown: Callable[[], str],
+        bound: Bound | None = None,
+    ) -> None:  # fmt: skip
+        """Raise unless ``si`` lies in ``bound`` (default: its kind's, files.bounds.BOUNDS)."""
+        b = bound if bound is not None else BOUNDS[kind]
+        problem = b.problem(si, signed=rule == ANY)
+        if problem:
+            raise self.fail(where, f"{problem}, got {shown()}")
+
     def quantity(
-        self, section: Mapping[str, Any], where: str, key: str, kind: str, rule: str = ANY
+        self,
+        section: Mapping[str, Any],
+        where: str,
+        key: str,
+        kind: str,
+        rule: str = ANY,
+        bound: Bound | None = None,
     ) -> float:
-        """A scalar quantity in SI."""
+        """A scalar quantity in SI, within ``bound`` (default: its kind's)."""
         entry = self.entry(section, where, key, kind)
         value = self.number(where, entry["value"])
         si = self.convert(where, kind, value, entry["unit"])
-        self.check_sign(where, si, rule, lambda: f"{entry['value']!r} {entry['unit']}")
+
+        def shown() -> str:
+            return f"{entry['value']!r} {entry['unit']}"
+
+        self.check_sign(where, si, rule, shown)
+        self.check_bound(where, si, kind, rule, shown, bound)
         return si
 
     def vector(
@@ -167,6 +247,7 @@ class Reader:
         length: int | None,
         rule: str = ANY,
         names: Sequence[str] = (),
+        bound: Bound | None = None,
     ) -> np.ndarray:
         """A list quantity, every element converted to SI; shape (length,), read-only.
 
@@ -177,11 +258,12 @@ class Reader:
         labels = f" ({', '.join(names)})" if names else ""
         if not isinstance(values, list):
             count = f"{length} numbers" if length is not None else "numbers"
-            raise self.fail(where, f"value must be a list of {count}{labels}, got {values!r}")
+            raise self.fail(where, f"value must be a list of {count}{labels}, got {_shown(values)}")
         if length is not None and len(values) != length:
             raise self.fail(
                 where,
-                f"value must be a list of {length} numbers{labels}, got {len(values)}: {values!r}",
+                f"value must be a list of {length} numbers{labels}, got {len(values)}: "
+                f"{_shown(values)}",
             )
         out = np.empty(len(values))
         for i, v in enumerate(values):
@@ -191,5 +273,12 @@ class Reader:
             out[i] = self.convert(where, kind, item, unit)
             shown = functools.partial("{!r} {} ({})".format, values, unit, label)
             self.check_sign(where, out[i], rule, shown)
+            self.check_bound(where, out[i], kind, rule, shown, bound)
         out.setflags(write=False)
         return out
+
+
+def _shown(value: Any) -> str:
+    """``repr(value)`` cut to 80 characters (a 400-digit number or a long list in a message)."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."

@@ -22,7 +22,15 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.files.toml_reader import ANY, NON_NEGATIVE, POSITIVE, Reader, load_toml
+from excavsim.files.bounds import BOUNDS, MAX_NAME, Bound
+from excavsim.files.toml_reader import (
+    ANY,
+    NON_NEGATIVE,
+    POSITIVE,
+    Reader,
+    load_toml,
+    structure_problem,
+)
 from excavsim.model.joints import JOINTS
 from excavsim.model.linkage import cylinder_lengths, geometry_key
 
@@ -63,6 +71,12 @@ class FieldSpec:
     #: an optional key: (its value in SI when the file leaves it out, the reason recorded as its
     #: source); None: the key is required
     default: tuple[float, str] | None = None
+    #: the value's physical range in SI; None: its kind's (files.bounds.BOUNDS)
+    bound: Bound | None = None
+
+    @property
+    def range(self) -> Bound:
+        return self.bound if self.bound is not None else BOUNDS[self.kind]
 
     @functools.cached_property
     def tables(self) -> tuple[str, ...]:
@@ -151,6 +165,7 @@ FIELDS: Mapping[str, FieldSpec] = MappingProxyType(
             "dimensionless",
             _P,
             "n, cylinders in parallel; a whole number",
+            bound=Bound(1.0, 16.0, "-"),
         ),
         "head_diameter": _spec("joint", "head_diameter", "length", _P, "D_h (Table 1)"),
         "rod_diameter": _spec(
@@ -343,11 +358,15 @@ class Machine:
     def from_dict(cls, data: Mapping[str, Any], origin: str = "<dict>") -> Machine:
         """Build a machine from the parsed content of a machine file (see :meth:`load`)."""
         reader = _Reader(origin)
+        problem = structure_problem(data)
+        if problem:
+            raise MachineError(f"{origin}: {problem}")
         reader.check_keys(data, "", {"name", "description", "general", "hydraulics", *JOINTS})
         name = data.get("name")
-        if not isinstance(name, str) or not name:
+        if not isinstance(name, str) or not name or len(name) > MAX_NAME:
             raise MachineError(
-                f'{origin}: name: missing or empty; give a text, e.g. name = "paper"'
+                f"{origin}: name: missing, empty or longer than {MAX_NAME} characters; give a "
+                'text, e.g. name = "paper"'
             )
         if not isinstance(data.get("description", ""), str):
             raise MachineError(f"{origin}: description: must be a text")
@@ -386,8 +405,16 @@ class Machine:
         for name, spec in _CHECKED:
             rule = spec.rule
             values = np.atleast_1d(getattr(self, name))
-            if np.all(np.isfinite(values)) and (
-                rule not in ("+", "0+") or np.all(values > 0.0 if rule == "+" else values >= 0.0)
+            b = spec.range
+            size = np.abs(values)
+            if (
+                np.all(np.isfinite(values))
+                and (
+                    rule not in ("+", "0+")
+                    or np.all(values > 0.0 if rule == "+" else values >= 0.0)
+                )
+                and np.all(size <= b.high)
+                and (rule == ANY or np.all((values == 0.0) | (size >= b.low)))
             ):
                 continue  # the common case, vectorised; the loop below words a failure
             for i, v in enumerate(values):
@@ -400,6 +427,9 @@ class Machine:
                     raise MachineError(
                         f"{where}: {label}: must not be negative (>= 0), got {v:g} (SI)"
                     )
+                problem = b.problem(float(v), signed=rule == ANY)
+                if problem:
+                    raise MachineError(f"{where}: {label}: {problem}, got {v:g} (SI)")
         rod, low, count = (
             FIELDS[f].file_keys for f in ("rod_diameter", "joint_min", "cylinder_count")
         )
@@ -548,5 +578,5 @@ class _Reader(Reader):
             if spec.default is not None and key not in section:
                 out[key], self.sources[where] = spec.default
             else:
-                out[key] = self.quantity(section, where, key, spec.kind, spec.rule)
+                out[key] = self.quantity(section, where, key, spec.kind, spec.rule, spec.bound)
         return out
