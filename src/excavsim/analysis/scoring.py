@@ -260,13 +260,28 @@ def stepped_joint(result: Result) -> str:
 def step_metrics(result: Result, joint: str | None = None) -> dict:
     """2 % / 5 % settling times [s], overshoot [%] and rise time of a stroke step (JSON-ready)."""
 
+    spec = result.meta.get("stroke_step")  # the scenario's step, when the record comes from one
+    if joint is None and spec is not None:
+        joint = str(spec["joint"])
     joint = joint or stepped_joint(result)
-    step = stroke_step_of(result, joint)
     t = result.t
+    ref = np.asarray(result[f"stroke_ref_{joint}"], dtype=float)
+    if spec is not None and spec["joint"] == joint and not np.any(np.abs(ref - ref[0]) > 1e-12):
+        # the record shows no step: it is at t = 0 (already in the first reference) or after the
+        # record ends (a run that stopped before it)
+        size = float(spec["size"])
+        before = spec["time"] <= float(t[0]) + 1e-12
+        initial = float(ref[0]) - size if before else float(ref[0])
+        step = StrokeStep(float(spec["time"]), initial, initial + size)
+    else:
+        step = stroke_step_of(result, joint)
     y = np.asarray(result[f"stroke_{joint}"], dtype=float)
-    m = metrics.step_response_metrics(t, y, step.initial, step.final, step.time)
     size = step.final - step.initial
     after = t >= step.time
+    if not np.any(after):  # the run ended before the step: nothing to score
+        m = metrics.StepResponseMetrics(math.inf, math.inf, math.nan)
+    else:
+        m = metrics.step_response_metrics(t, y, step.initial, step.final, step.time)
     progress = (y[after] - step.initial) / size
     t_after = t[after] - step.time
     reached = np.nonzero(progress >= 0.9)[0]

@@ -216,6 +216,15 @@ def compiled_params(machine: Machine) -> np.ndarray:
     return _compiled(machine)
 
 
+#: The plant state's fields in words, for a stop's message.
+_STATE_WORDS = {
+    "theta": "joint angle",
+    "theta_dot": "joint rate",
+    "p_head": "head-chamber pressure",
+    "p_rod": "rod-chamber pressure",
+    "spool": "spool position",
+    "spool_rate": "spool rate",
+}
 _CYLINDER_END = {
     compiled_plant.END_STOP_LOW: "stroke 0 (fully retracted)",
     compiled_plant.END_STOP_HIGH: "stroke S (fully extended)",
@@ -236,16 +245,24 @@ def stop_from_status(
             "inverse kinematics has no solution",
         )
     if status == compiled_plant.NON_FINITE:
+        field = PLANT_STATE.fields[where // 3]  # every field has one float per joint
         return Stop(
-            time, StopCause.NON_FINITE, f"state component {where}", "NaN or Inf in the state"
+            time,
+            StopCause.NON_FINITE,
+            f"{JOINTS[where % 3]} {_STATE_WORDS[field.name]} ({field.name})",
+            f"{x[where]} {field.unit}; it must be finite",
         )
     joint = JOINTS[where]
     if status in _CYLINDER_END:
+        low, high, low_is_zero = end_stop_angles(machine)
+        at_low = (status == compiled_plant.END_STOP_LOW) == bool(low_is_zero[where])
+        limit = low[where] if at_low else high[where]
         return Stop(
             time,
             StopCause.END_STOP,
             f"{joint} cylinder at {_CYLINDER_END[status]}",
-            f"theta = {math.degrees(x[where]):.2f} deg",
+            f"theta = {math.degrees(x[where]):.2f} deg, {'below' if at_low else 'above'} its "
+            f"end-stop angle {math.degrees(limit):.2f} deg",
         )
     chamber, index = (
         ("head", P_HEAD.start + where)

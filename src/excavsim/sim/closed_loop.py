@@ -22,6 +22,7 @@ from excavsim.control import cascade, force_sensing, impedance, servo, tde
 from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import FixedGround
+from excavsim.model.joints import JOINTS
 from excavsim.sim.open_loop import substeps
 from excavsim.sim.result import Result
 
@@ -54,7 +55,31 @@ class Setup:
 
 
 def build(scenario) -> Setup:
-    """Derive the controller parameters, references and the initial state of a scenario."""
+    """Derive the controller parameters, references and the initial state of a scenario.
+
+    What cannot be known before this set-up (the start pose in reach, the pressures that hold it
+    at rest, the time-delay estimate's model, the designed force loop, finite references) raises
+    :class:`~excavsim.config.scenario.ScenarioError`, one line naming the scenario and the check.
+    """
+    from excavsim.config.scenario import ScenarioError
+
+    try:
+        setup = _build(scenario)
+    except ScenarioError:
+        raise
+    except (ValueError, ArithmeticError) as exc:  # LinAlgError, UnreachableError are ValueErrors
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise ScenarioError(f"scenario {scenario.name!r}: cannot set up the run: {text}") from None
+    for name in ("ref_position", "ref_velocity", "ref_acceleration", "env_position"):
+        if not np.all(np.isfinite(getattr(setup, name))):
+            raise ScenarioError(
+                f"scenario {scenario.name!r}: cannot set up the run: the path's {name} is not "
+                "finite (path.points, path.start_time, path.end_time)"
+            )
+    return setup
+
+
+def _build(scenario) -> Setup:
     from excavsim.config.scenario import PathKind, ServoKind
 
     m = scenario.machine
@@ -172,10 +197,12 @@ def _force_loop_gain(scenario, cartesian: bool) -> np.ndarray:
     from excavsim.analysis import force_loop  # late: only runs with the outer loop
 
     if fb.integral_gain is None:
+        from excavsim.config.scenario import ScenarioError
+
         try:
             gain, _ = force_loop.design_for(scenario)
         except ValueError as e:
-            raise ValueError(
+            raise ScenarioError(
                 f"scenario {scenario.name!r}: [controller.force_feedback]: {e}"
             ) from None
         return gain
@@ -190,6 +217,16 @@ def _check_tde(machine, path, orientation, tde_params) -> None:
     points = np.asarray(path.position(samples), dtype=float).reshape(-1, 2)
     joint_path = kinematics.inverse_batch(machine, points, orientation)  # reachable: validated
     tde.check_tde_stability(machine, joint_path, tde_params.inertia_estimate)
+
+
+def _step_meta(setup: Setup) -> dict:
+    """A stroke step's joint, time [s] and size [m], for its metrics (a run that stops before
+    the step, or a step at t = 0, shows no step in its record)."""
+    step = setup.scenario.stroke_step
+    if setup.params.cartesian or step is None:
+        return {}
+    joint = JOINTS[step.joint]
+    return {"stroke_step": {"joint": joint, "time": float(step.time), "size": float(step.size)}}
 
 
 def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:
@@ -247,5 +284,6 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
             "control_period": setup.params.period,
             "backend": backend.value,
             "minimum_pressure": m.minimum_pressure,  # the chamber-pressure floor [Pa]
+            **_step_meta(setup),
         },
     )
