@@ -127,6 +127,10 @@ def _get(tree: Any, path: tuple) -> Any:
     return tree
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
 def _new_value(rng: random.Random, old: Any) -> Any:
     roll = rng.random()
     if isinstance(old, (int, float)) and not isinstance(old, bool) and roll < 0.35:
@@ -168,6 +172,12 @@ def mutate_tree(rng: random.Random, tree: dict, overrides: bool = True) -> None:
         node[path[-1]] = entry
         return
     if not paths:
+        return
+    numbers = [p for p in paths if _is_number(_get(tree, p))]
+    if numbers and choice < 0.55:  # a plausible change: a number scaled (most such files run)
+        path = rng.choice(numbers)
+        parent = _get(tree, path[:-1])
+        parent[path[-1]] *= rng.choice((0.0, 0.1, 0.5, 0.9, 1.1, 2.0, 10.0, -1.0))
         return
     path = rng.choice(paths)
     parent = _get(tree, path[:-1])
@@ -216,11 +226,26 @@ def _render(tree: dict) -> str:
         sys.setrecursionlimit(limit)
 
 
-def mutated_case(rng: random.Random, folder: Path) -> Path:
-    """Write one mutated scenario (and maybe its mutated machine file) into ``folder``."""
+def _short_tree(tree: dict) -> None:
+    """A built-in's tree made a 1 s run (for the command line, which runs the whole file)."""
+    tree["timing"]["duration"] = {"value": 1.0, "unit": "s"}
+    if "start_time" in tree["path"]:
+        tree["path"]["start_time"] = {"value": 0.1, "unit": "s"}
+        tree["path"]["end_time"] = {"value": 0.8, "unit": "s"}
+    if "stroke_step" in tree:
+        tree["stroke_step"]["time"] = {"value": 0.3, "unit": "s"}
+    tree.pop("scoring", None)
+
+
+def mutated_case(rng: random.Random, folder: Path, short: bool = False) -> Path:
+    """Write one mutated scenario (and maybe its mutated machine file) into ``folder``;
+    ``short``: from a 1 s run of the built-in."""
     name = rng.choice(SCENARIOS)
     text = builtin_source(name)
     tree = tomllib.loads(text)
+    if short:
+        _short_tree(tree)
+        text = _render(tree)
     if rng.random() < 0.2:  # a machine file of the user's, mutated
         machine_text = MACHINE_TEXT
         if rng.random() < 0.5:
@@ -296,6 +321,12 @@ def outcome(path: Path) -> str:
         return f"{type(exc).__name__}: {str(exc)[:80]}"
 
 
+def _warm_up() -> None:
+    """Compile (or load) the kernels before the first timed case."""
+    for name in ("step-boom", "paper-levelling"):
+        excavsim.simulate(shortened(excavsim.load_scenario(name)))
+
+
 def _case(seed: int) -> tuple[str, float]:
     import tempfile
     import time
@@ -308,7 +339,7 @@ def _case(seed: int) -> tuple[str, float]:
 
 
 def main(argv: list[str]) -> None:
-    """Count N cases' outcomes by class, each in a worker with a 30 s limit (a hang)."""
+    """Count N cases' outcomes by class, each in a worker with a 60 s limit (a hang)."""
     import collections
     import multiprocessing
 
@@ -317,22 +348,24 @@ def main(argv: list[str]) -> None:
     counts: collections.Counter[str] = collections.Counter()
     examples: dict[str, list[int]] = collections.defaultdict(list)
     times: list[tuple[float, int]] = []
-    pool = multiprocessing.Pool(1)
+    pool = multiprocessing.Pool(1, initializer=_warm_up)
     for i in range(n):
         case_seed = seed * 1_000_003 + i
         try:
-            got, took = pool.apply_async(_case, (case_seed,)).get(timeout=30)
+            got, took = pool.apply_async(_case, (case_seed,)).get(timeout=60)
         except multiprocessing.TimeoutError:
             pool.terminate()
-            pool = multiprocessing.Pool(1)
-            got, took = "hang (> 30 s)", 30.0
-        key = got if got in ("loaded-error", "ran", "set-up-error") else got
-        counts[key] += 1
-        examples[key].append(case_seed)
+            pool = multiprocessing.Pool(1, initializer=_warm_up)
+            got, took = "hang (> 60 s)", 60.0
+        counts[got.split(":")[0]] += 1
+        examples[got].append(case_seed)
         times.append((took, case_seed))
     pool.terminate()
     for key, count in counts.most_common():
-        print(f"{count:6d}  {key}  (seeds {examples[key][:3]})")
+        print(f"{count:6d}  {key}")
+    for key, seeds in examples.items():
+        if key not in ("loaded-error", "ran", "set-up-error"):
+            print(f"  {len(seeds):5d}  {key}  (seeds {seeds[:3]})")
     times.sort(reverse=True)
     print("slowest:", [(round(s, 2), i) for s, i in times[:5]])
 

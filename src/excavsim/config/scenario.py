@@ -1015,6 +1015,9 @@ class Scenario:
         None). Raises :class:`ScenarioError`.
         """
         folder = Path(folder) if folder is not None else None
+        problem = structure_problem(data)  # before the copy: a list 10,000 deep is refused
+        if problem:
+            raise ScenarioError(f"{origin}: {problem}")
         return cls._build(copy.deepcopy(dict(data)), origin, source, _File({}, origin, folder))
 
     @classmethod

@@ -27,19 +27,20 @@ class Bound:
     unit: str  # the unit a message shows the range in
     scale: float = 1.0  # SI per shown unit
 
-    def problem(self, si: float, signed: bool) -> str:
-        """'' when ``si`` is inside the range, else what is allowed (``signed``: a value that may
-        be negative, which has no lower magnitude bound)."""
+    def problem(self, si: float, rule: str) -> str:
+        """'' when ``si`` is inside the range, else what is allowed; ``rule`` is the value's sign
+        rule ("+" positive, "0+" non-negative, "" any sign, which has no lower magnitude bound)."""
         size = abs(si)
-        if size <= self.high and (signed or si == 0.0 or size >= self.low):
+        if size <= self.high and (rule == "" or si == 0.0 or size >= self.low):
             return ""
-        return f"must be within {self.words(signed)}"
+        return f"must be within {self.words(rule)}"
 
-    def words(self, signed: bool = False) -> str:
+    def words(self, rule: str = "+") -> str:
         hi = f"{self.high / self.scale:g} {self.unit}"
-        if signed:
+        if rule == "":
             return f"[-{hi}, {hi}]"
-        return f"[{self.low / self.scale:g}, {hi}] (or 0 where 0 is allowed)"
+        span = f"[{self.low / self.scale:g}, {hi}]"
+        return f"{span} or 0" if rule == "0+" else span
 
 
 #: Per quantity kind: the range of a value of that kind in SI (chosen wide: orders of magnitude

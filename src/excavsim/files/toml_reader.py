@@ -104,7 +104,7 @@ def structure_problem(tree: Any) -> str:
             continue
         if depth >= MAX_DEPTH:
             return f"{name}: tables and lists nested at most {MAX_DEPTH} levels deep"
-        stack.extend((sub, value, depth + 1) for sub, value in items)
+        stack.extend((value, sub, depth + 1) for sub, value in items)
     return ""
 
 
@@ -213,7 +213,7 @@ class Reader:
     ) -> None:  # fmt: skip
         """Raise unless ``si`` lies in ``bound`` (default: its kind's, files.bounds.BOUNDS)."""
         b = bound if bound is not None else BOUNDS[kind]
-        problem = b.problem(si, signed=rule == ANY)
+        problem = b.problem(si, rule)
         if problem:
             raise self.fail(where, f"{problem}, got {shown()}")
 

@@ -427,7 +427,7 @@ class Machine:
                     raise MachineError(
                         f"{where}: {label}: must not be negative (>= 0), got {v:g} (SI)"
                     )
-                problem = b.problem(float(v), signed=rule == ANY)
+                problem = b.problem(float(v), rule)
                 if problem:
                     raise MachineError(f"{where}: {label}: {problem}, got {v:g} (SI)")
         rod, low, count = (
