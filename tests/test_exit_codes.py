@@ -153,7 +153,8 @@ def test_sigterm_ends_a_run_like_ctrl_c(tmp_path):
     """SIGTERM (timeout, kill, batch schedulers) gives exit 130 and writes no result file."""
     out = tmp_path / "run"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "excavsim", "run", "step-boom", "--set", "timing.duration=2000"]
+        [sys.executable, "-m", "excavsim", "run", "step-boom", "--set", "timing.duration=900"]
+        + ["--set", "timing.plant_step=0.1"]
         + ["--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

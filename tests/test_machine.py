@@ -249,7 +249,10 @@ def test_missing_part_of_a_value(data, part, allowed):
 
 def test_missing_name(data):
     del data["name"]
-    assert 'name: missing or empty; give a text, e.g. name = "paper"' in error_of(data)
+    assert (
+        'name: missing, empty or longer than 200 characters; give a text, e.g. name = "paper"'
+        in (error_of(data))
+    )
 
 
 def test_description_must_be_text(data):

@@ -128,13 +128,13 @@ def test_run_writes_and_draws_the_scenarios_windows(capsys, tmp_path, monkeypatc
     path.write_text(text)
     assert load_scenario(path).scoring == CUSTOM
     figures = []
-    real_save = plots.save
+    real_writer = plots.writer
 
-    def save(fig, where, **kw):
+    def writer(fig, where, **kw):
         figures.append(fig)
-        return real_save(fig, where, **kw)
+        return real_writer(fig, where, **kw)
 
-    monkeypatch.setattr(plots, "save", save)
+    monkeypatch.setattr(plots, "writer", writer)
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as exc:
         cli.main(["run", str(path), "--out", str(out)])

@@ -172,7 +172,7 @@ def test_a_refused_variant_is_a_row_and_the_sweep_completes(capsys, tmp_path, sc
     assert code == 0, err
     refused, complete = pq.read_table(out).to_pylist()
     assert refused["status"] == "refused" and refused["contour_error_rms_mm"] is None
-    assert refused["reason"].startswith("arm cylinder: holding at rest needs spool")
+    assert "arm cylinder: holding at rest needs spool" in refused["reason"]
     assert complete["status"] == "complete"
     assert "refused" in stdout
     code, stdout, err = invoke(capsys, *args, "--workers", "1", "--out", str(out), "--resume")

@@ -40,7 +40,6 @@ import math
 import os
 import sys
 import tempfile
-import threading
 import time
 import traceback
 import warnings
@@ -763,10 +762,12 @@ def main(argv: list[str] | None = None) -> None:
     """
     global _debug
     _debug = bool(os.environ.get("EXCAVSIM_DEBUG"))
-    _terminate_like_interrupt()
+    from excavsim.study.interrupt import sigterm_as_interrupt
+
     command = typer.main.get_command(app)
     try:
-        code = command.main(args=argv, prog_name="excavsim", standalone_mode=False)
+        with sigterm_as_interrupt():  # SIGTERM (timeout, kill, a scheduler) ends it as Ctrl-C
+            code = command.main(args=argv, prog_name="excavsim", standalone_mode=False)
     except typer.TyperException as exc:  # click's ClickException and its UsageError
         if type(exc).__name__ == "NoArgsIsHelpError":
             sys.stderr.write(exc.format_message() + "\n")
@@ -788,19 +789,6 @@ def main(argv: list[str] | None = None) -> None:
         )
         raise SystemExit(EXIT_INTERNAL) from None
     raise SystemExit(code if isinstance(code, int) else EXIT_DONE)
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
-def _terminate_like_interrupt() -> None:
-    """SIGTERM (what ``timeout``, ``kill`` and batch schedulers send) ends a command as Ctrl-C
-    does: the atomic writers leave no partial file, a sweep keeps its finished chunks, exit 130."""
-    import signal
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)
 
 
 def _crash_log() -> str:

@@ -196,7 +196,8 @@ def design_admittance(
             placed = triple_pole(float(omega), k_design, b_design, period)
             if placed is None:
                 break
-            found = [margins(lp) for lp in loops(scenario, axis, *placed, servos=servos)]
+            mass, damping, eta = placed
+            found = [margins(lp) for lp in loops(scenario, axis, mass, damping, eta, servos)]
             if not all(f.holds(gain_margin_db, phase_margin_deg) for f in found):
                 break
             best = (float(omega), k_design, b_design)
@@ -207,11 +208,11 @@ def design_admittance(
             )
         chosen.append(best)
     # one eta for both axes: the slower adaptation; M and B of each axis at its own omega_f
-    etas = [triple_pole(w, k, b, period)[2] for w, k, b in chosen]  # type: ignore[index]
+    etas = [triple_pole(w, k, b, period)[2] for w, k, b in chosen]
     eta = float(f"{min(etas):.3g}")
     mass, damping, worst = np.empty(2), np.empty(2), []
     for axis, (w, k, b) in enumerate(chosen):
-        m, d, _ = triple_pole(w, k, b, period)  # type: ignore[misc]
+        m, d, _ = triple_pole(w, k, b, period)
         mass[axis], damping[axis] = float(f"{m:.3g}"), float(f"{d:.3g}")
         found = [
             margins(lp) for lp in loops(scenario, axis, mass[axis], damping[axis], eta, servos)
