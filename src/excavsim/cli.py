@@ -669,6 +669,7 @@ def tune(
     the path; write the scenario with them and print the margins before and after."""
     from excavsim.analysis.servo_design import design_servo, tuned_scenario
     from excavsim.config.scenario import load_scenario
+    from excavsim.control.cascade import Architecture
 
     try:
         with _bad_input():
@@ -686,6 +687,15 @@ def tune(
                 except ValueError as exc:
                     raise BadInput(f"scenario {sc.name!r}: {exc}") from None
                 tuned = tuned_scenario(sc, design)
+                admittance = None
+                if sc.controller.architecture is Architecture.HYDRAULIC and sc.stroke_step is None:
+                    from excavsim.analysis import admittance_design
+
+                    try:  # Mode A: the admittance around the designed servos
+                        admittance = admittance_design.design_admittance(tuned)
+                    except ValueError as exc:
+                        raise BadInput(f"scenario {sc.name!r}: admittance: {exc}") from None
+                    tuned = admittance_design.designed_scenario(tuned, admittance)
         with _writing(target):
             target.parent.mkdir(parents=True, exist_ok=True)
             write_text_atomic(target, tuned.source)
@@ -703,6 +713,19 @@ def tune(
                 f"{a:.3f} -> {b:.3f}"
                 for a, b in zip(design.damping_before, design.damping_after, strict=True)
             )
+        )
+    if admittance is not None:
+        console.print(
+            "admittance (Mode A): M "
+            + ", ".join(f"{v:g}" for v in admittance.mass)
+            + " kg, B "
+            + ", ".join(f"{v:g}" for v in admittance.damping)
+            + f" N s/m, eta {admittance.adaptation_gain:g}; worst GM / PM "
+            + ", ".join(
+                f"{m.gain_margin_db:.1f} dB / {m.phase_margin_deg:.0f} deg"
+                for m in admittance.worst
+            )
+            + " (x, y)"
         )
     for c in design.cylinders:
         if not c.feasible:

@@ -225,3 +225,29 @@ def design_admittance(
             )
         )
     return AdmittanceDesign(mass, damping, eta, np.array([c[0] for c in chosen]), tuple(worst))
+
+
+def source_text(design: AdmittanceDesign, axis: int) -> str:
+    """The ``source`` of a designed impedance value: by ``excavsim tune``, with its margins."""
+    m = design.worst[axis]
+    return (
+        f"designed by excavsim tune: triple root at -{design.omega[axis]:.3g} rad/s of the "
+        f"ideal-tracking loop; worst GM {m.gain_margin_db:.1f} dB, PM {m.phase_margin_deg:.0f} deg "
+        f"with the sampled servos (limits {GAIN_MARGIN_DB:g} dB, {PHASE_MARGIN_DEG:g} deg)"
+    )
+
+
+def designed_scenario(scenario, design: AdmittanceDesign | None = None):
+    """``scenario`` with the designed ``[controller.impedance]`` M, B and eta
+    (:func:`design_admittance` when no design is given); each value's ``source`` says so."""
+    if design is None:
+        design = design_admittance(scenario)
+    out = scenario.replace(
+        controller__impedance__mass=design.mass,
+        controller__impedance__damping=design.damping,
+        controller__impedance__adaptation_gain=design.adaptation_gain,
+    )
+    text = f"x {source_text(design, 0)}; y {source_text(design, 1)}"
+    for key in ("mass", "damping", "adaptation_gain"):
+        out = out.with_source(f"controller.impedance.{key}", text)
+    return out
