@@ -1,9 +1,13 @@
-"""Your own controller in 30 lines: a PID on every cylinder's stroke, on the arm stroke step.
+"""Your own controller in 30 lines: a PI on every cylinder's stroke, on the arm stroke step.
 
 A controller is an object with ``init(setup) -> state`` and ``step(state, observation) ->
 (command, state)``; excavsim calls it every control period with the compiled plant in between.
-This plain PID settles the 20-mm arm step (2 % band) in about 1.4 s; the paper's nonlinear PI
-(the built-in servo) in 0.42 s. tests/test_examples.py checks both.
+The machine's pistons are sealed (C_tp = 1e-13 m^3/(s Pa)), so little damps the hydraulic mode
+(zeta about 0.002 on the boom, 0.007 on the arm): this PI adds the dynamic pressure feedback of
+the built-in servo, -K_pf times the high-passed load pressure p1 - (A2/A1) p2, with the gains
+`excavsim tune` designed for step-arm. It settles the 20-mm arm step (2 % band) in 1.10 s (39 %
+overshoot; without the pressure feedback it rings and never settles); the paper's nonlinear PI
+(the built-in servo, the same gains) in 0.79 s. tests/test_examples.py checks both.
 
     .venv/bin/python examples/pid_stroke.py
     .venv/bin/excavsim run step-arm --controller examples/pid_stroke.py:StrokePID
@@ -17,18 +21,22 @@ import excavsim
 class StrokePID:
     commands = "valve"  # the command: three valve voltages [V]
 
-    def __init__(self, kp=(100.0, 160.0, 200.0), ki=(400.0, 800.0, 1000.0), kd=(2.0, 2.0, 2.0)):
-        self.kp, self.ki, self.kd = (np.asarray(g, dtype=float) for g in (kp, ki, kd))
+    def __init__(self, kp=(107, 141, 393), ki=(354, 812, 1560), kpf=(3.16e-7, 7.94e-8, 0), w=21.7):
+        self.kp, self.ki, self.kpf = (np.asarray(g, dtype=float) for g in (kp, ki, kpf))
+        self.w = w  # [rad/s], the high-pass corner of the pressure feedback
 
     def init(self, setup):
-        # integral preset so that the first command is the holding command u0 (bumpless start)
-        return {"integral": np.asarray(setup.u0) / self.ki, "dt": setup.params.period}
+        m, dt = setup.scenario.machine, setup.params.period  # integral preset: u0 first (bumpless)
+        return {"integral": np.asarray(setup.u0) / self.ki, "dt": dt, "low": None,
+                "a": 1.0 - np.exp(-self.w * dt), "ratio": m.area_rod / m.area_head}  # fmt: skip
 
     def step(self, state, obs):
         error = obs.reference.stroke - obs.stroke  # [m]
         integral = state["integral"] + error * state["dt"]
-        u = self.kp * error + self.ki * integral - self.kd * obs.stroke_rate
-        return u, {**state, "integral": integral}
+        load = obs.p_head - state["ratio"] * obs.p_rod  # load pressure [Pa]
+        low = load if state["low"] is None else state["low"] + state["a"] * (load - state["low"])
+        u = self.kp * error + self.ki * integral - self.kpf * (load - low)
+        return u, {**state, "integral": integral, "low": low}
 
 
 def main():

@@ -9,6 +9,9 @@ F = -k d^1.5 (1 + c ddot) while d > 0, else 0 (the soil pushes, never pulls). It
 a law out; docs/architecture.md says how to make it a compiled one. On this 3-s run the tip stays
 in the soil and the reference model's force on [2, 3] s is about (-7, -15) N for F_d = (-5, -10) N:
 the force loop, tuned for the linear spring, has not converged on the stiffening soil by then.
+It runs the paper's controller (``paper-levelling``): the outer loop on the machine's force of
+``paper-levelling-wellposed``, its gain designed for the linear spring, diverges on this soil
+(NaN at t = 2.9 s).
 
     .venv/bin/python examples/python_contact.py
 """
@@ -29,7 +32,7 @@ class HuntCrossley:
         return -np.maximum(push, 0.0)  # the tip presses on the soil: F_e < 0 where it is in
 
 
-def main(name="paper-levelling-wellposed"):
+def main(name="paper-levelling"):
     # the levelling task's first quarter at the paper's speed (as `excavsim reproduce --quick`)
     scenario = excavsim.load_scenario(name)
     start, end = np.asarray(scenario.path.points)

@@ -213,18 +213,27 @@ def test_plant_step_count_is_bounded(tmp_path):
 
 
 # ------------------------------------------------------------------------------- set-up
+#: An arm meter-out ratio with no holding state: the holding spool opening is C_tp (p1 - p2) over
+#: the meter-out edge, ~ 1/r; on the sealed piston (C_tp 1e-13) r = 1e-4 needs 3.4 times full
+#: opening (r = 1e-3 holds; with the former lumped leak 3e-11, r = 0.1 did not).
+NO_HOLD_RATIO = 1e-4
+
+
 def test_arm_meter_out_ratio_that_cannot_hold_the_start_pose():
     scenario = excavsim.load_scenario("paper-levelling").with_value(
-        "machine.arm.meter_out_ratio", 0.1
+        "machine.arm.meter_out_ratio", NO_HOLD_RATIO
     )
     with pytest.raises(ScenarioError) as info:
         excavsim.simulate(scenario)
     message = str(info.value)
     assert "\n" not in message and "cannot set up the run" in message and "arm cylinder" in message
+    assert "holding at rest needs spool" in message
 
 
 def test_set_up_errors_are_input_errors_for_the_python_controller():
-    scenario = excavsim.load_scenario("step-arm").with_value("machine.arm.meter_out_ratio", 0.1)
+    scenario = excavsim.load_scenario("step-arm").with_value(
+        "machine.arm.meter_out_ratio", NO_HOLD_RATIO
+    )
     with pytest.raises(ScenarioError, match="cannot set up the run"):
         excavsim.simulate(scenario, backend=excavsim.Backend.REFERENCE)
 

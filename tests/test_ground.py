@@ -356,12 +356,12 @@ def test_damping_and_friction_dissipate():
 # ------------------------------------------------------------------------------------ closed loop
 def test_closed_loop_holds_the_normal_force_on_the_fixed_ground():
     """fixed-ground-levelling (Mode B, frictionless slope 1 in 10, F_d = 2.0 kN along the inward
-    normal): on the force window [2, 8] s the reference model's normal force (the one its loop
-    closes on) is F_d to 1 N RMS (measured 0.2 N), and the machine's, which follows the model
-    through the stroke servos, to 100 N RMS (measured 74 N, 3.7 %: 0.37 mm of normal servo error
-    at k_n = 2e5 N/m; realistic-levelling, same gains and stiffness, measures 326 N RMS in y) with
-    a mean within 50 N (measured +31 N, pressing harder). The tip tracks the path along it to
-    5 mm RMS (measured 1.6 mm)."""
+    normal; its designed servos, no outer loop): on the force window [2, 8] s the reference model's
+    normal force (the one its loop closes on) is F_d to 1 N RMS (measured 0.2 N), and the
+    machine's, which follows the model through the stroke servos, to 150 N RMS (measured 127 N,
+    6.3 %) with a mean between 0 and 130 N (measured +115 N, pressing harder: 0.58 mm of normal
+    servo error at k_n = 2e5 N/m). The tip tracks the path along it to 5 mm RMS (measured
+    0.7 mm)."""
     s = load_scenario("fixed-ground-levelling")
     r = simulate(s)
     assert r.ok, r.stop
@@ -375,8 +375,8 @@ def test_closed_loop_holds_the_normal_force_on_the_fixed_ground():
     fm = np.column_stack([r["model_force_x"], r["model_force_y"]])[window] @ normal
     f_d = s.desired_force @ normal
     assert np.sqrt(np.mean((fm - f_d) ** 2)) < 1.0
-    assert np.sqrt(np.mean((f - f_d) ** 2)) < 100.0
-    assert abs(np.mean(f - f_d)) < 50.0
+    assert np.sqrt(np.mean((f - f_d) ** 2)) < 150.0
+    assert 0.0 < np.mean(f - f_d) < 130.0
     assert m["tracking_error_rms_mm"]["along_path"] < 5.0
     # the rest penetration F_d / k_n = 10 mm below the ground line is where the tip runs
     assert m["contour_error_rms_mm"] == pytest.approx(10.0, abs=1.0)

@@ -38,6 +38,11 @@ from excavsim.model.hydraulics import (
 from excavsim.model.machine import Machine
 
 MACHINE = Machine.load("paper")
+# The paper machine before commit 337a006: C_tp = 3e-11 m^3/(s Pa) lumped a valve null
+# flow-pressure gain into the leak (docs/basis.md §9.4, "gives zeta_h ~ 0.18/0.14/0.10"); the file
+# now has a sealed piston's 1e-13. Findings about that configuration build it explicitly.
+LUMPED_LEAK = 3e-11
+LUMPED = MACHINE.replace(leakage=[LUMPED_LEAK] * 3)
 # docs/basis.md §7.2: theta(0) = IK(P0, gamma_r) = (40.89, -38.38, -92.51) deg.
 POSE_T0 = kinematics.inverse(MACHINE, 6.0, 1.5, -math.pi / 2)
 P_LIN = MACHINE.orifice_smoothing_pressure
@@ -181,9 +186,15 @@ def test_pressure_rates_keep_the_oil_mass_books():
     them the mass flow rho (Q_port - leakage) in/out of each chamber, and compare with
     rho(p(T)) V(x_p(T)) - rho(p(0)) V(x_p(0)). The volumes come from ``chamber_volumes`` at the
     prescribed stroke, never from A xd_p, so a sign or area slip in either shows.
+
+    The law holds for any C_tp; it is checked with the lumped leak 3e-11 (``LUMPED``), where the
+    cross-piston flow is a few % of the port flows (so its sign and route show) and it keeps the
+    chambers off the floor under this prescribed (not dynamically consistent) motion. With the
+    sealed 1e-13 the rod chambers of this motion reach the floor, which breaks the books.
     """
-    beta = MACHINE.bulk_modulus
-    x0, amp, w = 0.4 * MACHINE.stroke_max, 0.01, 3.0
+    machine = LUMPED
+    beta = machine.bulk_modulus
+    x0, amp, w = 0.4 * machine.stroke_max, 0.01, 3.0
 
     def x_p(t):
         return x0 + amp * np.sin(w * t + np.array([0.0, 1.0, 2.0]))
@@ -196,9 +207,9 @@ def test_pressure_rates_keep_the_oil_mass_books():
 
     def rhs(t, y):
         p1, p2 = y[0:3], y[3:6]
-        q1, q2 = valve_flows(MACHINE, spool(t), p1, p2)
-        dp1, dp2 = pressure_rates(MACHINE, x_p(t), xp_dot(t), p1, p2, q1, q2)
-        leak = MACHINE.leakage * (p1 - p2)
+        q1, q2 = valve_flows(machine, spool(t), p1, p2)
+        dp1, dp2 = pressure_rates(machine, x_p(t), xp_dot(t), p1, p2, q1, q2)
+        leak = machine.leakage * (p1 - p2)
         return np.concatenate(
             [dp1, dp2, np.exp(p1 / beta) * (q1 - leak), np.exp(p2 / beta) * (-q2 + leak)]
         )
@@ -215,9 +226,9 @@ def test_pressure_rates_keep_the_oil_mass_books():
         y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         lowest = min(lowest, float(np.min(y[0:6])))
     p1, p2 = y[0:3], y[3:6]
-    assert lowest > 2.0 * MACHINE.minimum_pressure  # the floor, which breaks the books, never acts
-    v1_0, v2_0 = chamber_volumes(MACHINE, x_p(0.0))
-    v1, v2 = chamber_volumes(MACHINE, x_p(n * h))
+    assert lowest > 2.0 * machine.minimum_pressure  # the floor, which breaks the books, never acts
+    v1_0, v2_0 = chamber_volumes(machine, x_p(0.0))
+    v1, v2 = chamber_volumes(machine, x_p(n * h))
     mass1 = np.exp(p1 / beta) * v1 - math.exp(1.0e7 / beta) * v1_0
     mass2 = np.exp(p2 / beta) * v2 - math.exp(8.0e6 / beta) * v2_0
     np.testing.assert_allclose(mass1, y[6:9], rtol=1e-8, atol=1e-12)
@@ -230,7 +241,8 @@ def test_pressure_floor_stops_only_falling_pressures():
     x_p, v = np.full(3, 0.3), np.zeros(3)
     at_floor, above = np.full(3, p_min), np.full(3, 5e6)
     # Falling head pressure at the floor: held. Rising rod pressure: not held. (The port flows
-    # exceed the leakage C_tp * 4.9 MPa = 1.5e-4 m^3/s so that they set the signs.)
+    # exceed the leakage C_tp * 4.9 MPa, 1.5e-4 m^3/s even with the lumped 3e-11, so that they set
+    # the signs.)
     dp1, dp2 = pressure_rates(
         MACHINE, x_p, v, at_floor, above, np.full(3, -1e-3), np.full(3, -1e-3)
     )
@@ -308,12 +320,19 @@ def test_holding_pressures_at_t0():
 
 def test_holding_pressures_are_not_an_equilibrium_with_leakage():
     """With C_tp the initial state of docs/basis.md §7.2 leaks at null: arm and bucket need an
-    open spool."""
+    open spool. With the lumped 3e-11 (docs/basis.md §9.4) the pressures run off at > 5 MPa/s
+    (measured 10-49 MPa/s); the sealed 1e-13 of the machine file still leaks, 300 times slower
+    (35-164 kPa/s): at null and at rest the rates are C_tp beta / V (p2 - p1), linear in C_tp."""
     x_p = linkage.stroke(MACHINE, POSE_T0)
     p1, p2 = holding_pressures_for_pose(MACHINE, POSE_T0)
     zeros = np.zeros(3)
-    dp1, dp2 = pressure_rates(MACHINE, x_p, zeros, p1, p2, zeros, zeros)
+    dp1, dp2 = pressure_rates(LUMPED, x_p, zeros, p1, p2, zeros, zeros)
     assert np.all(np.abs(dp1) > 5e6) and np.all(np.abs(dp2) > 5e6)  # [Pa/s]
+    sealed1, sealed2 = pressure_rates(MACHINE, x_p, zeros, p1, p2, zeros, zeros)
+    ratio = MACHINE.leakage / LUMPED_LEAK
+    np.testing.assert_allclose(sealed1, ratio * dp1, rtol=1e-9)
+    np.testing.assert_allclose(sealed2, ratio * dp2, rtol=1e-9)
+    assert np.all(np.abs(sealed1) > 3e4) and np.all(np.abs(sealed2) > 3e4)
     leak_free = MACHINE.replace(leakage=[0.0, 0.0, 0.0])
     dp1, dp2 = pressure_rates(leak_free, x_p, zeros, p1, p2, zeros, zeros)
     assert np.all(dp1 == 0.0) and np.all(dp2 == 0.0)
@@ -344,12 +363,21 @@ def test_holding_state_is_an_exact_equilibrium(q):
     np.testing.assert_allclose(p1 + p2, MACHINE.supply_pressure + MACHINE.tank_pressure, rtol=1e-14)
     acc = spool_acceleration(MACHINE, spool, np.zeros(3), spool / MACHINE.valve_gain)
     np.testing.assert_allclose(acc, 0.0, atol=1e-10)
-    assert np.all(np.abs(spool) < 0.5)  # measured up to 0.21 (bucket curled in, arm folded)
+    # measured up to 0.21 with the lumped 3e-11 (bucket curled in, arm folded), 300 times less
+    # with the machine file's 1e-13
+    assert np.all(np.abs(spool) < 0.5)
     assert np.all(np.sign(spool) == np.sign(p1 - p2))  # the spool feeds the chamber that leaks
 
 
 def test_holding_state_at_t0():
+    """The t = 0 hold: the pressures do not depend on C_tp (p1 + p2 = p_s, the force balance);
+    the spool that feeds the leak scales with it: 1.79e-5 / -3.27e-4 / -3.15e-4 with the sealed
+    1e-13 of the machine file, 0.00538 / -0.0981 / -0.0946 (about 10 % open on arm and bucket)
+    with the lumped 3e-11 of docs/basis.md §9.4."""
     p1, p2, spool = holding_state(MACHINE, POSE_T0)
+    np.testing.assert_allclose(p1 / 1e6, [12.9149, 6.8297, 8.4437], atol=1e-3)
+    np.testing.assert_allclose(spool, [1.7935e-5, -3.2710e-4, -3.1523e-4], rtol=1e-3)
+    p1, p2, spool = holding_state(LUMPED, POSE_T0)
     np.testing.assert_allclose(p1 / 1e6, [12.9149, 6.8297, 8.4437], atol=1e-3)
     np.testing.assert_allclose(spool, [0.00538, -0.09813, -0.09457], atol=1e-5)
 
@@ -386,12 +414,16 @@ def test_holding_state_is_locally_stable_at_fixed_spool():
 # ------------------------------------------------------------------------------- linearisation
 def test_linearisation_at_t0_matches_the_basis():
     """docs/basis.md §9.5 "Derived at t = 0"; measured M_eq = 1.0099e5/1.1828e4/1864 kg,
-    omega_h = 21.70/55.53/106.16 rad/s, K_vel = 0.0309/0.0622/0.0533 m/s/V, zeta_h = 0.180/0.139/0.096."""
+    omega_h = 21.70/55.53/106.16 rad/s, K_vel = 0.0309/0.0622/0.0533 m/s/V. zeta_h (docs/basis.md
+    §9.4) = 0.180/0.139/0.096 with the lumped C_tp 3e-11 the basis assumed; with the machine
+    file's sealed 1e-13 only the friction is left: 0.00245/0.00747/0.0132."""
     lins = [linearise(MACHINE, j, POSE_T0) for j in range(3)]
     np.testing.assert_allclose([x.M_eq for x in lins], [1.01e5, 1.18e4, 1.86e3], rtol=5e-3)
     np.testing.assert_allclose([x.omega_h for x in lins], [21.7, 55.5, 106.0], rtol=3e-3)
     np.testing.assert_allclose([x.K_vel_extend for x in lins], [0.031, 0.062, 0.053], atol=5e-4)
-    np.testing.assert_allclose([x.zeta_h for x in lins], [0.18, 0.14, 0.10], atol=5e-3)
+    np.testing.assert_allclose([x.zeta_h for x in lins], [0.00245, 0.00747, 0.0132], atol=5e-5)
+    lumped = [linearise(LUMPED, j, POSE_T0) for j in range(3)]
+    np.testing.assert_allclose([x.zeta_h for x in lumped], [0.18, 0.14, 0.10], atol=5e-3)
     # Eq. (12) with Eq. (8)'s V_e gives lower frequencies on these asymmetric cylinders.
     np.testing.assert_allclose([x.omega_h_eq12 for x in lins], [19.18, 51.88, 91.26], rtol=1e-3)
 
@@ -424,14 +456,16 @@ def test_two_chamber_omega_h_is_exact_for_the_nonlinear_model(joint):
     assert abs(zeta) < 1e-6
 
 
+@pytest.mark.parametrize("leak", [1e-13, LUMPED_LEAK])
 @pytest.mark.parametrize("joint", [0, 1, 2])
-def test_zeta_h_approximates_the_two_chamber_damping(joint):
+def test_zeta_h_approximates_the_two_chamber_damping(joint, leak):
     """Leakage and viscous friction, spool at null: the symmetric-cylinder zeta_h of
-    docs/basis.md §1.6 is within 20 % of the two-chamber model's (measured 0.205/0.119/0.110 against
-    0.180/0.139/0.096). The smoothed Coulomb friction, linearised at rest (F_c / v_s = 3e5 N s/m),
-    is left out: it would add far more (0.27/0.33/0.56), which is why the linear view is the
-    conservative one."""
-    no_coulomb = MACHINE.replace(coulomb_friction=[0.0] * 3)
+    docs/basis.md §1.6 is within 20 % of the two-chamber model's (measured with the lumped 3e-11:
+    0.205/0.119/0.110 against 0.180/0.139/0.096; with the machine file's 1e-13:
+    0.00250/0.00646/0.0130 against 0.00245/0.00747/0.0132). The smoothed Coulomb friction,
+    linearised at rest (F_c / v_s = 3e5 N s/m), is left out: it would add far more
+    (0.27/0.33/0.56 with 3e-11), which is why the linear view is the conservative one."""
+    no_coulomb = MACHINE.replace(coulomb_friction=[0.0] * 3, leakage=[leak] * 3)
     force, mass, x_p = _t0_rest_model(no_coulomb)
     p1, p2 = holding_pressures(no_coulomb, force)
     rhs = _rest_rhs(no_coulomb, force, mass, np.zeros(3))

@@ -127,12 +127,24 @@ def test_designed_feedback_damps_the_boom_with_a_realistic_leak():
 
 
 def test_with_leakage_1e13_the_boom_step_oscillates_without_and_settles_with_the_feedback():
+    """step-boom on the machine file's sealed 1e-13 leak (docs/parts/controllers.md, "Measured"):
+    the former gains (docs/basis.md §9.6, no feedback) stop at 2.41 s (boom rod chamber above
+    relief); the hand design K_p 199 / K_i 457 on the boom without the feedback holds a 20 mm
+    peak-to-peak limit cycle; with K_pf 2e-7 at 4.32 rad/s the error settles (0.15 mm peak to peak
+    after 2 s). The built-in file's own design (K_p 110 / K_i 367 with K_pf 3.16e-7 at 21.6 rad/s on
+    the boom) completes with a decaying oscillation of about 2 Hz: 0.77 mm peak to peak on
+    [2, 2.5] s, 0.22 mm on [2.5, 3] s."""
     import excavsim
 
     s = excavsim.load_scenario("step-boom")
-    for j in ("boom", "arm", "bucket"):
-        s = s.with_value(f"machine.{j}.leakage", 1e-13)
-    designed = s.replace(
+    assert np.all(s.machine.leakage == 1e-13)
+    former = s.replace(
+        controller__servo__proportional_gain=np.array([100.0, 160.0, 200.0]),
+        controller__servo__integral_gain=np.array([800.0, 2560.0, 3200.0]),
+        controller__servo__feedforward_gain=np.array([0.040, 0.0063, 0.0032]),
+        controller__servo__pressure_feedback_gain=np.zeros(3),
+    )
+    designed = former.replace(
         controller__servo__proportional_gain=np.array([199.0, 160.0, 446.0]),
         controller__servo__integral_gain=np.array([457.0, 2560.0, 2570.0]),
         controller__servo__feedforward_gain=np.array([0.07079, 0.0063, 0.01022]),
@@ -148,9 +160,15 @@ def test_with_leakage_1e13_the_boom_step_oscillates_without_and_settles_with_the
         late = r.t > 2.0
         return r.stop, float(np.ptp(e[late])) if late.any() else math.inf
 
-    stop, _ = late_error(s)  # today's gains: the undamped boom grows to the relief pressure
-    assert stop is not None
+    stop, _ = late_error(former)  # the former gains: the undamped boom grows to the relief pressure
+    assert stop is not None and 2.0 < stop.time < 3.0
     stop, ptp = late_error(designed)  # the designed PI alone: a sustained 20 mm oscillation
     assert stop is None and ptp > 5e-3
     stop, ptp = late_error(with_dpf)  # with the designed feedback: settled
     assert stop is None and ptp < 5e-4
+    r = excavsim.simulate(s)  # the built-in: its designed PI and feedback
+    assert r.ok, r.stop
+    e = r["stroke_ref_boom"] - r["stroke_boom"]
+    earlier = float(np.ptp(e[(r.t > 2.0) & (r.t <= 2.5)]))
+    later = float(np.ptp(e[r.t > 2.5]))
+    assert later < 0.4 * earlier and later < 5e-4  # decays

@@ -24,6 +24,24 @@ from excavsim.sim.result import Result
 from excavsim.sim.simulate import simulate
 
 P_MIN = 1e5
+# The stroke servos of the built-ins before commit 337a006 (docs/basis.md §9.6), no pressure feedback.
+FORMER_SERVO = {
+    "proportional_gain": [100.0, 160.0, 200.0],
+    "integral_gain": [800.0, 2560.0, 3200.0],
+    "feedforward_gain": [0.040, 0.0063, 0.0032],
+    "pressure_feedback_gain": [0.0, 0.0, 0.0],
+}
+
+
+def _lumped_paper_levelling():
+    """paper-levelling as it was before commit 337a006: the lumped cross-piston leak 3e-11
+    m^3/(s Pa) on every joint and the former servo gains (with_value, so its source reloads)."""
+    s = load_scenario("paper-levelling")
+    for j in JOINTS:
+        s = s.with_value(f"machine.{j}.leakage", 3e-11)
+    for key, value in FORMER_SERVO.items():
+        s = s.with_value(f"controller.servo.{key}", value)
+    return s
 
 
 def test_fraction_at_floor_is_a_time_share_within_the_tolerance():
@@ -79,9 +97,13 @@ def test_a_record_without_its_floor_has_no_floor_metrics():
 
 
 def test_a_simulation_reports_its_floor():
-    """paper-levelling: the arm's head chamber sits at the floor while the arm retracts under its
-    over-running load (t = 6.8-7.8 s and 9.3-9.6 s), 10 % of the run; no other chamber does."""
-    result = simulate(load_scenario("paper-levelling"))
+    """paper-levelling with the lumped leak 3e-11 and the former gains: the arm's head chamber,
+    drained through the piston, sits at the floor while the arm retracts under its over-running
+    load (t = 6.8-7.9 s and about 9.6 s), 10.0 % of the run; no other chamber does. The built-in
+    (sealed piston 1e-13, designed servos) has no chamber at the floor."""
+    builtin = simulate(load_scenario("paper-levelling")).metrics()["pressure_floor_pct"]
+    assert all(builtin[j][c] == 0.0 for j in JOINTS for c in ("head", "rod"))
+    result = simulate(_lumped_paper_levelling())
     m = result.metrics()
     assert m == run_metrics(result)
     pct = m["pressure_floor_pct"]
@@ -95,13 +117,17 @@ def test_a_simulation_reports_its_floor():
 
 
 def test_run_prints_one_warning_line_per_floored_chamber(capsys, tmp_path):
+    """`excavsim run` of paper-levelling with the lumped leak and the former gains (a file written
+    from the scenario's source): one warning line, the arm's head chamber."""
+    scenario_file = tmp_path / "lumped-paper-levelling.toml"
+    scenario_file.write_text(_lumped_paper_levelling().source, encoding="utf-8")
     with pytest.raises(SystemExit) as exc:
-        cli.main(["run", "paper-levelling", "--no-figure", "-o", str(tmp_path)])
+        cli.main(["run", str(scenario_file), "--no-figure", "-o", str(tmp_path / "out")])
     assert exc.value.code == 0
     err = capsys.readouterr().err
     warned = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
     floor = [line for line in warned if "at the pressure floor" in line]
     assert len(floor) == 1 and "arm cylinder head chamber at the pressure floor" in floor[0]
-    written = json.loads((tmp_path / "metrics.json").read_text())
+    written = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert written["pressure_floor_pct"]["arm"]["head"] > FLOOR_WARNING_PCT
     assert written["complete"] is True  # a warning, not a stop

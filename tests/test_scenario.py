@@ -141,6 +141,9 @@ def test_every_builtin_value_gives_its_source(name):
 
 
 def test_paper_levelling_is_section_4_in_si(paper):
+    """Section 4 of the paper in SI. The paper gives no stroke-servo gains: the file's are those
+    ``excavsim tune --pressure-feedback`` designed on this path for the sealed-piston machine
+    (GM >= 6 dB, PM >= 45 deg; commit 337a006), dynamic pressure feedback on boom and arm."""
     assert paper.machine.name == "paper"
     assert (paper.timing.duration, paper.timing.control_period) == (10.0, 0.004)
     assert paper.timing.plant_step == pytest.approx(5e-4, rel=1e-15)
@@ -164,10 +167,15 @@ def test_paper_levelling_is_section_4_in_si(paper):
     assert (c.reference_model.orientation_kp, c.reference_model.orientation_kd) == (25.0, 10.0)
     assert c.reference_model.inertia_estimate_scale == 0.3
     assert c.servo.kind is ServoKind.NPI
-    np.testing.assert_array_equal(c.servo.proportional_gain, [100.0, 160.0, 200.0])
-    np.testing.assert_array_equal(c.servo.integral_gain, [800.0, 2560.0, 3200.0])
-    np.testing.assert_array_equal(c.servo.feedforward_gain, [0.040, 0.0063, 0.0032])
+    np.testing.assert_array_equal(c.servo.proportional_gain, [110.0, 84.1, 446.0])
+    np.testing.assert_array_equal(c.servo.integral_gain, [367.0, 367.0, 2570.0])
+    np.testing.assert_array_equal(c.servo.feedforward_gain, [0.08815, 0.0438, 0.01022])
+    np.testing.assert_array_equal(c.servo.pressure_feedback_gain, [3.16e-7, 7.94e-8, 0.0])
+    assert c.servo.pressure_feedback_cutoff == 21.6
+    for key in ("proportional_gain", "integral_gain", "pressure_feedback_gain"):
+        assert paper.sources[f"controller.servo.{key}"].startswith("[A] excavsim tune")
     assert c.servo.leak_constant == 0.05
+    assert not c.force_feedback.enabled  # the paper's controller: no outer force loop
     assert c.contour.enabled
     np.testing.assert_array_equal(c.contour.weights, [0.2, 0.3])
     assert not c.tde_feedforward.enabled
@@ -188,13 +196,18 @@ def _differences(a: dict, b: dict, where: str = "") -> set[str]:
     return out
 
 
-def test_wellposed_differs_from_paper_only_in_the_y_sine_amplitudes():
+def test_wellposed_differs_from_paper_in_the_y_sine_amplitudes_and_the_force_loop():
+    """The well-posed variant changes the y sine amplitudes and closes the outer force loop
+    ([controller.force_feedback], absent from paper-levelling.toml); the servos are the same."""
     assert _differences(_DATA["paper-levelling"], _DATA["paper-levelling-wellposed"]) == {
         "name",
         "description",
         "environment.stiffness_y.amplitude",
         "environment.damping_y.amplitude",
+        "controller.force_feedback",
     }
+    assert _DATA["paper-levelling-wellposed"]["controller"]["force_feedback"] == {"enabled": True}
+    assert load_scenario("paper-levelling-wellposed").controller.force_feedback.enabled
     env = load_scenario("paper-levelling-wellposed").environment
     assert env.stiffness[1] == Sinusoid(1000.0, 500.0, W)
     assert env.damping[1] == Sinusoid(100.0, 50.0, W)
@@ -202,6 +215,9 @@ def test_wellposed_differs_from_paper_only_in_the_y_sine_amplitudes():
 
 
 def test_hydraulic_levelling_is_wellposed_with_the_mode_a_gains():
+    """hydraulic-levelling is the well-posed task in Mode A: the admittance (M, B, eta) that
+    ``excavsim tune`` designed around the same servos, and no outer force loop (the well-posed
+    file's [controller.force_feedback] is absent)."""
     assert _differences(_DATA["paper-levelling-wellposed"], _DATA["hydraulic-levelling"]) == {
         "name",
         "description",
@@ -209,12 +225,16 @@ def test_hydraulic_levelling_is_wellposed_with_the_mode_a_gains():
         "controller.impedance.mass.value",
         "controller.impedance.damping.value",
         "controller.impedance.adaptation_gain.value",
+        "controller.force_feedback",
     }
-    c = load_scenario("hydraulic-levelling").controller
+    s = load_scenario("hydraulic-levelling")
+    c = s.controller
     assert c.architecture is Architecture.HYDRAULIC
-    np.testing.assert_array_equal(c.impedance.mass, [400.0, 400.0])
-    np.testing.assert_array_equal(c.impedance.damping, [1200.0, 1200.0])
-    assert c.impedance.adaptation_gain == 0.005
+    np.testing.assert_array_equal(c.impedance.mass, [168.0, 360.0])
+    np.testing.assert_array_equal(c.impedance.damping, [628.0, 895.0])
+    assert c.impedance.adaptation_gain == 0.00125
+    assert s.sources["controller.impedance.adaptation_gain"].startswith("[A] excavsim tune")
+    assert not c.force_feedback.enabled
 
 
 def test_realistic_levelling_scales_the_impedance_with_the_stiffness(paper):
@@ -315,8 +335,10 @@ def test_units_are_interchangeable(paper, data):
         "unit": "kN/m",
         "frequency_unit": "Hz",
     }
-    data["controller"]["servo"]["proportional_gain"] = q([0.1, 0.16, 0.2], "V/mm")
-    data["controller"]["servo"]["integral_gain"] = q([0.8, 2.56, 3.2], "V/(mm*s)")
+    data["controller"]["servo"]["proportional_gain"] = q([0.11, 0.0841, 0.446], "V/mm")
+    data["controller"]["servo"]["integral_gain"] = q([0.367, 0.367, 2.57], "V/(mm*s)")
+    data["controller"]["servo"]["pressure_feedback_gain"] = q([0.0316, 0.00794, 0.0], "V/bar")
+    data["controller"]["servo"]["pressure_feedback_cutoff"] = q(21.6 / (2 * math.pi), "Hz")
     data["controller"]["servo"]["leak_constant"] = q(0.05, "(m/s)^2")
     other = build(data)
     assert other.timing.duration == paper.timing.duration
@@ -326,12 +348,13 @@ def test_units_are_interchangeable(paper, data):
     k = other.environment.stiffness[1]
     assert (k.offset, k.amplitude) == (1000.0, 1000.0)
     assert k.angular_frequency == pytest.approx(W, rel=1e-15)
-    for name in ("proportional_gain", "integral_gain"):
+    for name in ("proportional_gain", "integral_gain", "pressure_feedback_gain"):
         np.testing.assert_allclose(
             getattr(other.controller.servo, name),
             getattr(paper.controller.servo, name),
             rtol=1e-15,
         )
+    assert other.controller.servo.pressure_feedback_cutoff == pytest.approx(21.6, rel=1e-15)
     assert other.controller.servo.leak_constant == 0.05
 
 
@@ -1285,7 +1308,8 @@ def test_with_value_source_reproduces_the_copy(paper):
     assert again.controller.servo.kind is ServoKind.PI
     # the reason of a changed value says what it was
     assert s.sources["environment.stiffness_y"] == "set by Scenario.with_value (amplitude was 1000)"
-    assert s.sources["controller.servo.proportional_gain"].startswith("[V] step tests")
+    # an unchanged value keeps its reason: the gains excavsim tune designed
+    assert s.sources["controller.servo.proportional_gain"].startswith("[A] excavsim tune")
 
 
 def test_with_value_unknown_key(paper):

@@ -19,6 +19,23 @@ from excavsim.config.scenario import ServoKind
 from excavsim.model import hydraulics
 from excavsim.model.hydraulics import Direction
 
+# The built-ins before commit 337a006: the machine's lumped cross-piston leak 3e-11 m^3/(s Pa)
+# (docs/basis.md §9.4) and the servo gains of docs/basis.md §9.6, no pressure feedback.
+LUMPED_LEAK = 3e-11
+FORMER_SERVO = {
+    "controller__servo__proportional_gain": np.array([100.0, 160.0, 200.0]),
+    "controller__servo__integral_gain": np.array([800.0, 2560.0, 3200.0]),
+    "controller__servo__feedforward_gain": np.array([0.040, 0.0063, 0.0032]),
+    "controller__servo__pressure_feedback_gain": np.zeros(3),
+}
+
+
+def former(scenario):
+    """``scenario`` in the configuration before commit 337a006 (lumped leak, former gains)."""
+    for joint in ("boom", "arm", "bucket"):
+        scenario = scenario.with_value(f"machine.{joint}.leakage", LUMPED_LEAK)
+    return scenario.replace(**FORMER_SERVO)
+
 
 def integrator(k_vel: float) -> sm.StrokePlant:
     """A plant that is K_vel / s to well within 1e-4 below 100 rad/s (spool and oil very fast)."""
@@ -68,17 +85,53 @@ def levelling():
     return excavsim.load_scenario("realistic-levelling")
 
 
+@pytest.fixture(scope="module")
+def lumped_levelling(levelling):
+    return former(levelling)
+
+
+def _python_control_plant(control, g, plant: sm.StrokePlant, delta: float):
+    """python-control's sampled plant: c2d ZOH of G(s) (hydraulics.transfer_function), with the
+    dynamic pressure feedback closed around it when ``plant.pf_gain`` != 0, built from its law
+    (control.pressure_feedback) alone: p_L = (M_eq / A1) x_p'' (x_p'' = C A^2 x of G's realisation,
+    its relative degree being 5) sampled with the stroke, through the filter's high-pass
+    (1 - alpha)(z - 1) / (z - (1 - alpha)), alpha = 1 - exp(-omega_pf delta), fed back by -K_pf."""
+    if plant.pf_gain == 0.0:
+        return control.c2d(g, delta, "zoh")
+    realised = control.tf2ss(g)
+    a, b, c = realised.A, realised.B, realised.C
+    both = control.ss(
+        a, b, np.vstack([c, plant.M_eq / plant.area_head * c @ a @ a]), np.zeros((2, 1))
+    )
+    sampled = control.c2d(both, delta, "zoh")
+    alpha = 1.0 - math.exp(-plant.pf_cutoff * delta)
+    z = control.tf([1.0, 0.0], [1.0], delta)
+    high_pass = control.tf2ss((1.0 - alpha) * (z - 1.0) / (z - (1.0 - alpha)))
+    pick_pressure = control.ss([], [], [], [[0.0, 1.0]], delta)
+    return control.feedback(sampled, plant.pf_gain * high_pass * pick_pressure)[0, 0]
+
+
+@pytest.mark.parametrize("config", ["built-in", "lumped"])
 @pytest.mark.parametrize("joint", [0, 1, 2])
-def test_margins_equal_python_control(levelling, joint):
+def test_margins_equal_python_control(levelling, lumped_levelling, joint, config):
+    """At the path's end the margins of the scenario's gains (and of half K_p, a fifth K_i) equal
+    python-control's: the built-in realistic-levelling (designed gains, the pressure feedback of
+    boom and arm closed in both models) and the former configuration (lumped leak 3e-11, the former
+    gains, no feedback)."""
     control = pytest.importorskip("control")
-    q = sm.task_poses(levelling, 5).q[-1]
-    delta = levelling.timing.control_period
-    kp = float(levelling.controller.servo.proportional_gain[joint])
-    ki = float(levelling.controller.servo.integral_gain[joint])
+    s = levelling if config == "built-in" else lumped_levelling
+    sv = s.controller.servo
+    assert (sv.pressure_feedback_gain[joint] > 0.0) == (config == "built-in" and joint < 2)
+    q = sm.task_poses(s, 5).q[-1]
+    delta = s.timing.control_period
+    kp = float(sv.proportional_gain[joint])
+    ki = float(sv.integral_gain[joint])
     for kp_, ki_ in ((kp, ki), (0.5 * kp, 0.2 * ki)):
-        plant = sm.stroke_plant(levelling.machine, joint, q, Direction.EXTEND)
-        g = hydraulics.transfer_function(levelling.machine, joint, q, Direction.EXTEND)
-        gd = control.c2d(g, delta, "zoh")
+        plant = sm.stroke_plant(s.machine, joint, q, Direction.EXTEND).with_pressure_feedback(
+            sv.pressure_feedback_gain[joint], sv.pressure_feedback_cutoff
+        )
+        g = hydraulics.transfer_function(s.machine, joint, q, Direction.EXTEND)
+        gd = _python_control_plant(control, g, plant, delta)
         z = control.tf([1.0, 0.0], [1.0], delta)
         loop = (kp_ + ki_ * delta * z / (z - 1)) * gd
         with warnings.catch_warnings():
@@ -98,34 +151,67 @@ def test_margins_equal_python_control(levelling, joint):
         np.testing.assert_allclose(sm.plant_response(plant, delta, w), theirs, rtol=1e-6)
 
 
-def test_levelling_arm_has_little_margin_at_the_end_of_the_path(levelling):
-    # the measurement of issue 9: GM about 0.8 dB and PM about 8 deg at the tip (4.5, 0) m
-    found = sm.servo_margins(levelling)
+def test_levelling_arm_has_little_margin_at_the_end_of_the_path(lumped_levelling):
+    """The measurement of issue 9, in the configuration it was made in (lumped leak 3e-11, the
+    former gains K_p 160 / K_i 2560 on the arm): GM about 0.8 dB and PM about 8 deg at the tip
+    (4.5, 0) m."""
+    found = sm.servo_margins(lumped_levelling)
     i, m = found.worst(1)
     assert np.allclose(found.poses.tip[i], [4.5, 0.0], atol=0.05)
     assert m.stable and 0.3 < m.gain_margin_db < 1.2 and 5 < m.phase_margin_deg < 12
     assert not found.holds()
     assert any(v.startswith("arm ") for v in found.violations())
     assert found.poses.q.shape == (51, 3)
-    np.testing.assert_allclose(found.poses.tip[[0, -1]], levelling.path.points, atol=1e-9)
+    np.testing.assert_allclose(found.poses.tip[[0, -1]], lumped_levelling.path.points, atol=1e-9)
 
 
-def test_gain_margin_bounds_the_simulated_onset_of_oscillation():
+def test_designed_levelling_servos_hold_the_margins_along_the_path(levelling):
+    """The built-in realistic-levelling (sealed leak 1e-13, gains and feedback designed by
+    ``excavsim tune --pressure-feedback``): every servo keeps 6 dB / 45 deg at all 51 poses; the
+    arm is still the tightest at the path's end, at the design's limit: GM 6.08 dB, PM 46.5 deg."""
+    found = sm.servo_margins(levelling)
+    assert found.holds() and found.violations() == []
+    i, m = found.worst(1)
+    assert np.allclose(found.poses.tip[i], [4.5, 0.0], atol=0.05)
+    assert m.stable and 6.0 <= m.gain_margin_db < 6.3 and 45.0 <= m.phase_margin_deg < 48.0
+    # the same gains without the feedback: the boom and arm loops are unstable
+    bare = sm.margins_at(
+        levelling.machine,
+        found.poses,
+        levelling.controller.servo.proportional_gain,
+        levelling.controller.servo.integral_gain,
+        levelling.timing.control_period,
+    )
+    for j in (0, 1):
+        assert not bare.worst(j)[1].stable
+
+
+@pytest.mark.parametrize(
+    ("config", "predicted", "still_decays_db"),
+    [("built-in", (8.8, 9.8), 4.0), ("lumped", (5.0, 7.0), 6.0)],
+)
+def test_gain_margin_bounds_the_simulated_onset_of_oscillation(config, predicted, still_decays_db):
     """The arm holding after a 2 mm step (linear PI, free space): K_p and K_i of the arm scaled by
     the predicted gain-margin factor times 10^(dB/20).
 
-    The linearisation (spool at null, K_c = 0, K_vel of the extending edge) predicts the onset
-    conservatively: the holding arm has its spool ~10 % open to feed the leakage (hydraulics.
-    holding_state), whose flow-pressure gain K_c damps the loop, and the oscillation about null
-    alternates edges. Measured: decaying up to +6 dB above the prediction, a sustained saturated
-    oscillation (about 30 mm peak to peak) from +8 dB. So the prediction is a lower bound of the
-    onset, tight to within 8 dB at the hold; below it (-3 dB) the loop decays."""
+    The linearisation (spool at null, K_c = 0, K_vel of the extending edge, the smoothed Coulomb
+    friction left out) predicts the onset conservatively; the oscillation about null alternates
+    edges. Former configuration (lumped leak 3e-11, former gains, no feedback): predicted GM 6.0 dB;
+    the holding arm has its spool ~10 % open to feed the leakage (hydraulics.holding_state), whose
+    flow-pressure gain K_c damps the loop: decaying up to +6 dB above the prediction, a sustained
+    saturated oscillation (about 27 mm peak to peak) from +8 dB. Built-in step-arm (sealed leak
+    1e-13, its designed gains and the arm's pressure feedback 7.94e-8 V/Pa at 21.7 rad/s): predicted
+    GM 9.3 dB; the holding spool is nearly closed (3e-4), and the prediction is tighter: decaying up
+    to +4 dB, sustained from +6 dB (1.3 mm) and about 25 mm from +8 dB. So the prediction is a lower
+    bound of the onset, tight to within 8 dB at the hold; below it (-3 dB) the loop decays."""
     s = excavsim.load_scenario("step-arm")
+    if config == "lumped":
+        s = former(s)
     s = s.replace(
         controller__servo__kind=ServoKind.PI, stroke_step__size=0.002, timing__duration=6.0
     )
     gm = sm.servo_margins(s).margins[0][1].gain_margin_db
-    assert 5.0 < gm < 7.0
+    assert predicted[0] < gm < predicted[1]
     kp0 = s.controller.servo.proportional_gain
     ki0 = s.controller.servo.integral_gain
 
@@ -144,6 +230,8 @@ def test_gain_margin_bounds_the_simulated_onset_of_oscillation():
     assert late < 0.05 * early  # decays
     early, late = swing(0.0)
     assert late < 0.5 * early  # the prediction is on the safe side: still decays
+    early, late = swing(still_decays_db)
+    assert late < 0.5 * early  # how conservative it is
     early, late = swing(8.0)
     assert late > 0.01 and late > 0.5 * early  # sustained large oscillation
 
@@ -157,12 +245,21 @@ def test_a_stroke_step_has_one_pose_and_the_step_direction():
     assert len(rows) == 3 and {r["cylinder"] for r in rows} == {"boom", "arm", "bucket"}
 
 
-def test_both_directions_is_never_better_than_the_path(levelling):
-    path = sm.servo_margins(levelling, n_poses=5)
-    both = sm.servo_margins(levelling, n_poses=5, direction="both")
-    for j in range(3):
-        assert (
-            both.column(j, "gain_margin_db").min() <= path.column(j, "gain_margin_db").min() + 1e-9
-        )
+@pytest.mark.parametrize("config", ["built-in", "lumped"])
+def test_both_directions_is_never_better_than_the_path(levelling, lumped_levelling, config):
+    """``"both"`` takes at every pose the worse of the two edges in the order the checks and the
+    design use (``_shortfall``: the larger relative shortfall of GM against 6 dB or PM against
+    45 deg), so at no pose is it better than the direction of travel. (Not by GM alone: with the
+    built-in gains the retracting arm at the path's end has the larger GM, 7.6 against 6.1 dB, at a
+    smaller PM, 40 against 46.5 deg.)"""
+    s = levelling if config == "built-in" else lumped_levelling
+    path = sm.servo_margins(s, n_poses=5)
+    both = sm.servo_margins(s, n_poses=5, direction="both")
+    worse = 0
+    for i in range(5):
+        for j in range(3):
+            assert sm._shortfall(both.margins[i][j]) >= sm._shortfall(path.margins[i][j]) - 1e-12
+            worse += sm._shortfall(both.margins[i][j]) > sm._shortfall(path.margins[i][j]) + 1e-9
+    assert worse >= 3  # the other edge is the worse one at some poses (measured 13 and 5 of 15)
     with pytest.raises(ValueError, match="direction"):
         sm.servo_margins(levelling, direction="up")

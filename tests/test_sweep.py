@@ -164,14 +164,16 @@ def test_samples_and_axes_rules(levelling):
 
 # --------------------------------------------------------------------------------- the runs
 def test_grid_rows_hold_values_and_the_metrics_of_simulate(levelling):
-    table = sweep(levelling, vary={GAIN: [120.0, 200.0]}, workers=1)
+    # the arm's K_p about the file's designed 84.1 V/m; both complete (200 leaves the valid range)
+    table = sweep(levelling, vary={GAIN: [60.0, 120.0]}, workers=1)
     rows = table.to_pylist()
     assert [r["run_id"] for r in rows] == [0, 1]
-    assert [r[GAIN] for r in rows] == [120.0, 200.0]
+    assert [r[GAIN] for r in rows] == [60.0, 120.0]
     assert all(r["status"] == "complete" and r["reason"] is None for r in rows)
     assert rows[0]["contour_error_rms_mm"] != rows[1]["contour_error_rms_mm"]
     # The same run one by one through simulate and run_metrics gives the same numbers.
-    one = levelling.with_value("controller.servo.proportional_gain", [100.0, 200.0, 200.0])
+    gains = levelling.controller.servo.proportional_gain.tolist()
+    one = levelling.with_value("controller.servo.proportional_gain", [gains[0], 120.0, gains[2]])
     m = run_metrics(simulate(one, backend=Backend.COMPILED), windows_for(one))
     assert rows[1]["contour_error_rms_mm"] == m["contour_error_rms_mm"]
     assert rows[1]["tracking_error_rms_mm.norm"] == m["tracking_error_rms_mm"]["norm"]
@@ -184,7 +186,8 @@ def test_grid_rows_hold_values_and_the_metrics_of_simulate(levelling):
 
 
 def test_a_run_that_leaves_the_valid_range_is_a_row_with_its_reason(hydraulic):
-    table = sweep(hydraulic, vary=["controller.impedance.adaptation_gain=0.005,0.5"], workers=1)
+    """The file's eta (0.00125) completes the short run; 0.5 leaves the valid range."""
+    table = sweep(hydraulic, vary=["controller.impedance.adaptation_gain=0.00125,0.5"], workers=1)
     stable, unstable = table.to_pylist()
     assert stable["status"] == "complete" and math.isfinite(stable["contour_error_rms_mm"])
     assert unstable["status"] == "stopped"
@@ -315,7 +318,7 @@ def test_cli_sweep_set_applies_to_every_run(capsys, tmp_path, scenario_file):
         (["--vary", "controller.servo.no_such=1:2:3"], "controller.servo.no_such: unknown key"),
         (["--vary", f"{GAIN}=1:2:0"], "N = 0 gives no runs"),
         (["--vary", f"{GAIN}=2:1:3"], "empty range"),
-        (["--vary", f"{GAIN}=1-2"], "is a number (160); give numbers"),
+        (["--vary", f"{GAIN}=1-2"], "is a number (84.1); give numbers"),
         (["--vary", "oops"], "malformed"),
         (["--random", f"{GAIN}=1:2", "--samples", "0"], "--samples 0"),
         (["--random", f"{GAIN}=1:2", "--samples", "-2"], "--samples -2"),
@@ -339,32 +342,41 @@ def test_cli_sweep_bad_input_is_one_line_and_exit_2(
 
 
 def test_the_worked_example_of_the_docs():
-    """docs/parts/sweeps.md: the adaptation gain's stability limit in Mode A (24 full runs)."""
+    """README.md, docs/parts/sweeps.md: the adaptation gain's stability limit in Mode A (24 full
+    runs) with the designed admittance (eta 0.00125, M 168 / 360 kg, B 628 / 895 N s/m): every run
+    completes up to eta = 0.046 (RMS contour error 3.1 -> 59-63 mm), at 0.055 both stop just
+    before the end, and beyond it every run stops, earlier as eta grows (about 3 s at 0.1)."""
     table = sweep(
         "hydraulic-levelling",
         vary=[
-            "controller.impedance.adaptation_gain=0.002:0.2:12",
+            "controller.impedance.adaptation_gain=0.001:0.1:12",
             "controller.contour.enabled=true,false",
         ],
     )
     rows = table.to_pylist()
     eta = "controller.impedance.adaptation_gain"
-    assert len(rows) == 24 and rows[2][eta] == 0.02  # linspace, to 12 digits
-    stable = [r for r in rows if r[eta] <= 0.056]
+    assert len(rows) == 24 and rows[2][eta] == 0.01 and rows[4][eta] == 0.019  # to 12 digits
+    stable = [r for r in rows if r[eta] <= 0.046]
     assert {r["status"] for r in stable} == {"complete"}
     for contour in (True, False):
         errors = [
             r["contour_error_rms_mm"] for r in stable if r["controller.contour.enabled"] is contour
         ]
         assert errors == sorted(errors)  # grows with eta
-        assert 2.5 < errors[0] < 4.0 and 40.0 < errors[-1] < 65.0
+        assert 2.5 < errors[0] < 4.0 and 50.0 < errors[-1] < 75.0
     on, off = stable[0::2], stable[1::2]
     for a, b in zip(on, off, strict=True):  # contour compensation barely matters here
         assert a["contour_error_rms_mm"] == pytest.approx(b["contour_error_rms_mm"], rel=0.1)
-    unstable = [r for r in rows if r[eta] >= 0.074]
+    unstable = [r for r in rows if r[eta] >= 0.055]
     assert {r["status"] for r in unstable} == {"stopped"}
-    assert {r["stop_cause"] for r in unstable} == {"commanded tip pose out of reach"}
-    assert all(3.5 < r["stop_time_s"] < 5.0 for r in rows if r[eta] == 0.2)
+    causes = {r["stop_cause"] for r in unstable}
+    assert "commanded tip pose out of reach" in causes
+    assert causes <= {"commanded tip pose out of reach", "pressure above relief"}
+    assert all(9.5 < r["stop_time_s"] < 10.0 for r in unstable if r[eta] == 0.055)
+    assert all(2.5 < r["stop_time_s"] < 3.5 for r in unstable if r[eta] == 0.1)
+    for contour in (True, False):  # the stops come earlier as eta grows
+        stops = [r["stop_time_s"] for r in unstable if r["controller.contour.enabled"] is contour]
+        assert stops == sorted(stops, reverse=True)
 
 
 def test_with_settings_is_a_one_run_grid():
@@ -431,11 +443,13 @@ def test_a_runs_warnings_go_into_its_row_not_onto_the_terminal(levelling, capsys
 
 
 def test_an_optional_switch_the_file_leaves_out_can_be_set_and_varied():
-    """controller.reference_timing and [controller.force_feedback] are not in the built-in files:
-    --set adds them, and a grid varies them like any switch."""
+    """controller.reference_timing and [controller.force_feedback] are not in paper-levelling's
+    file (realistic-levelling and paper-levelling-wellposed have the latter): --set adds them, and
+    a grid varies them like any switch."""
     from excavsim.study.variation import make_plan, parse_grid, with_settings
 
-    s = load_scenario("realistic-levelling")
+    s = load_scenario("paper-levelling")
+    assert "force_feedback" not in s.source and "reference_timing" not in s.source
     on = with_settings(s, ["controller.force_feedback.enabled=true"])
     assert on.controller.force_feedback.enabled and not s.controller.force_feedback.enabled
     plan = make_plan(

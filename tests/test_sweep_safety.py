@@ -165,9 +165,10 @@ def test_two_sweeps_started_together_on_one_output_are_never_mixed(tmp_path, sce
 
 # ------------------------------------------------------------------------ refused variants
 def test_a_refused_variant_is_a_row_and_the_sweep_completes(capsys, tmp_path, scenario_file):
-    """An arm meter-out ratio of 0.05 has no holding state: simulate refuses it at set-up."""
+    """An arm meter-out ratio of 1e-4 has no holding state on the sealed piston (the holding spool
+    would open 3.4 times fully): simulate refuses it at set-up."""
     out = tmp_path / "results.parquet"
-    args = ["sweep", str(scenario_file), "--vary", "machine.arm.meter_out_ratio=0.05,1"]
+    args = ["sweep", str(scenario_file), "--vary", "machine.arm.meter_out_ratio=0.0001,1"]
     code, stdout, err = invoke(capsys, *args, "--workers", "1", "--out", str(out))
     assert code == 0, err
     refused, complete = pq.read_table(out).to_pylist()
@@ -179,7 +180,7 @@ def test_a_refused_variant_is_a_row_and_the_sweep_completes(capsys, tmp_path, sc
     assert code == 0 and "0 simulated now" in stdout
     # the same rows from worker processes
     assert sweep(
-        str(scenario_file), vary=["machine.arm.meter_out_ratio=0.05,1"], workers=2, chunk_size=1
+        str(scenario_file), vary=["machine.arm.meter_out_ratio=0.0001,1"], workers=2, chunk_size=1
     ).equals(pq.read_table(out))
 
 

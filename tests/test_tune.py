@@ -13,22 +13,55 @@ from cli_run import invoke
 from excavsim.analysis import servo_design as sd
 from excavsim.analysis import servo_margins as sm
 
+# The stroke servo gains of the built-ins before commit 337a006 (docs/basis.md §9.6).
+FORMER_GAINS = {
+    "proportional_gain": [100.0, 160.0, 200.0],
+    "integral_gain": [800.0, 2560.0, 3200.0],
+    "feedforward_gain": [0.040, 0.0063, 0.0032],
+}
+# ... and the configuration they were used in: the machine's lumped leak 3e-11, no pressure feedback.
+LUMPED_FORMER_SET = [
+    *(f"machine.{j}.leakage=3e-11" for j in ("boom", "arm", "bucket")),
+    *(f"controller.servo.{k}={','.join(map(str, v))}" for k, v in FORMER_GAINS.items()),
+    "controller.servo.pressure_feedback_gain=0,0,0",
+]
+
+
+def _with_former_gains(scenario):
+    for key, value in FORMER_GAINS.items():
+        scenario = scenario.with_value(f"controller.servo.{key}", value)
+    return scenario
+
 
 @pytest.fixture(scope="module")
 def design():
     return sd.design_servo(excavsim.load_scenario("realistic-levelling"), n_poses=11)
 
 
-def test_design_holds_the_margins_at_every_pose(design):
-    assert design.feasible
-    assert design.margins.holds()
-    assert not design.before.holds()
+@pytest.fixture(scope="module")
+def repair():
+    """The design from the former gains, around the file's pressure feedback (kept)."""
+    return sd.design_servo(_with_former_gains(excavsim.load_scenario("realistic-levelling")), 11)
+
+
+def test_design_holds_the_margins_at_every_pose(design, repair):
+    """realistic-levelling's file gains are a design already: they hold, and so does their
+    re-design. From the former gains, which do not hold on the sealed machine even with the file's
+    pressure feedback (the arm unstable at the path's end), the design holds 6 dB / 45 deg at its
+    11 poses and at 41, with the file's gains (K_p 110, 84.1, 446, K_i 367, 367, 2570)."""
+    file = excavsim.load_scenario("realistic-levelling").controller.servo
+    assert design.feasible and design.before.holds() and design.margins.holds()
+    assert repair.feasible
+    assert repair.margins.holds()
+    assert not repair.before.holds() and not repair.before.worst(1)[1].stable
+    np.testing.assert_allclose(repair.proportional_gain, file.proportional_gain, rtol=1e-3)
+    np.testing.assert_allclose(repair.integral_gain, file.integral_gain, rtol=1e-3)
     # and on a denser set of poses than it was designed on
     dense = excavsim.servo_margins(
         excavsim.load_scenario("realistic-levelling"),
         n_poses=41,
-        proportional_gain=design.proportional_gain,
-        integral_gain=design.integral_gain,
+        proportional_gain=repair.proportional_gain,
+        integral_gain=repair.integral_gain,
     )
     for j in range(3):
         _, m = dense.worst(j)
@@ -42,13 +75,17 @@ def test_design_is_at_the_limit_and_uses_the_corner_rule(design):
         at_limit = m.gain_margin_db < 6.0 + 1.0 or m.phase_margin_deg < 45.0 + 3.0
         assert at_limit
         assert c.integral_gain / c.proportional_gain >= 0.99 * m.crossover / sd.CORNER_RATIO
-        # a larger K_p (same corner) loses a margin somewhere
+        # a larger K_p (same corner) loses a margin somewhere (with the scenario's pressure
+        # feedback closed, as designed)
+        s = excavsim.load_scenario("realistic-levelling")
         scaled = sm.margins_at(
-            excavsim.load_scenario("realistic-levelling").machine,
+            s.machine,
             design.margins.poses,
             design.proportional_gain * np.where(np.arange(3) == c.joint, 1.3, 1.0),
             design.integral_gain * np.where(np.arange(3) == c.joint, 1.3, 1.0),
             design.margins.period,
+            pressure_feedback_gain=s.controller.servo.pressure_feedback_gain,
+            pressure_feedback_cutoff=s.controller.servo.pressure_feedback_cutoff,
         )
         assert not all(row[c.joint].holds() for row in scaled.margins)
 
@@ -105,15 +142,29 @@ def test_infeasible_margins_are_reported_and_gains_kept():
 
 
 def test_cli_margins_writes_table_and_figure(capsys, tmp_path):
+    """The built-in realistic-levelling holds its margins; the same scenario in the configuration
+    before commit 337a006 (lumped leak 3e-11, the former gains, no pressure feedback; a file
+    written from the scenario's source) does not."""
     code, out, err = invoke(
         capsys, "margins", "realistic-levelling", "-o", str(tmp_path), "--poses", "6"
     )
     assert code in (0, None), err
-    assert "do NOT hold" in out
+    assert "hold at every pose" in out and "NOT" not in out
     rows = list(csv.DictReader((tmp_path / "margins.csv").open()))
     assert len(rows) == 18 and {r["cylinder"] for r in rows} == {"boom", "arm", "bucket"}
     assert (tmp_path / "margins.png").stat().st_size > 10_000
     assert not list(tmp_path.glob(".*.tmp"))
+    s = _with_former_gains(excavsim.load_scenario("realistic-levelling"))
+    for j in ("boom", "arm", "bucket"):
+        s = s.with_value(f"machine.{j}.leakage", 3e-11)
+    s = s.with_value("controller.servo.pressure_feedback_gain", [0.0, 0.0, 0.0])
+    former = tmp_path / "former.toml"
+    former.write_text(s.source, encoding="utf-8")
+    code, out, err = invoke(
+        capsys, "margins", str(former), "-o", str(tmp_path / "f"), "--poses", "6"
+    )
+    assert code in (0, None), err
+    assert "do NOT hold" in out
 
 
 def test_cli_tune_writes_a_scenario_that_holds(capsys, tmp_path):
@@ -145,7 +196,17 @@ def test_cli_bad_input_exits_2_on_one_line(capsys, tmp_path, monkeypatch, args):
 
 
 def test_run_warns_once_about_the_margins(capsys, tmp_path):
-    code, _, err = invoke(capsys, "run", "step-arm", "--no-figure", "-o", str(tmp_path))
+    """step-arm as built in (designed gains) runs without a warning; in the configuration before
+    commit 337a006 (lumped leak, former gains, no pressure feedback; --set) one line warns about
+    the margins (the arm at GM 6.0 dB, PM 17 deg; boom and bucket below 45 deg too)."""
+    code, _, err = invoke(capsys, "run", "step-arm", "--no-figure", "-o", str(tmp_path / "a"))
+    assert code in (0, None), err
+    assert not [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
+    settings = [x for value in LUMPED_FORMER_SET for x in ("--set", value)]
+    code, _, err = invoke(
+        capsys, "run", "step-arm", "--no-figure", "-o", str(tmp_path / "b"), *settings
+    )
+    assert code in (0, None), err
     warning = [line for line in err.splitlines() if line.startswith("excavsim: warning: ")]
     assert len(warning) == 1 and "stroke servo below GM 6 dB / PM 45 deg" in warning[0]
     assert "arm" in warning[0]
