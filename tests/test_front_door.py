@@ -304,3 +304,16 @@ def test_the_documented_bounds_are_the_code():
     page = Path(__file__).resolve().parent.parent / "docs" / "parts" / "reliability.md"
     assert markdown_table() in page.read_text(encoding="utf-8")
     assert set(BOUNDS) == set(UNITS)  # every quantity kind has its range
+
+
+def test_a_tip_command_out_of_reach_stops_with_the_last_command_in_words():
+    """Mode A with an adaptation gain far beyond its design drives the commanded tip away: the
+    stop names the last commanded tip that was reached and its distance from the boom foot."""
+    s = excavsim.load_scenario("hydraulic-levelling").with_value(
+        "controller.impedance.adaptation_gain", 0.08
+    )
+    r = excavsim.simulate(s)
+    assert r.stop is not None and r.stop.cause.value == "commanded tip pose out of reach"
+    assert "the last one reached was the tip at (" in r.stop.detail
+    assert "m from the boom joint (links 8.747 m in all)" in r.stop.detail
+    assert np.isfinite(r.signals["command_x"][:-1]).all()

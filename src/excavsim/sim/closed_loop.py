@@ -11,6 +11,7 @@ run between the two are :mod:`excavsim.sim.compiled_loop` (all in numba) and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -23,6 +24,7 @@ from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import FixedGround
 from excavsim.model.joints import JOINTS
+from excavsim.model.valid_range import Stop, StopCause
 from excavsim.sim.open_loop import substeps
 from excavsim.sim.result import Result
 
@@ -229,6 +231,22 @@ def _step_meta(setup: Setup) -> dict:
     return {"stroke_step": {"joint": joint, "time": float(step.time), "size": float(step.size)}}
 
 
+def _unreachable_in_words(stop: Stop, machine, commands) -> Stop:
+    """The stop for a tip command out of reach, with the last command that was reached (the
+    failing tick's row is not recorded) and the machine's reach."""
+    finite = np.flatnonzero(np.all(np.isfinite(commands), axis=1))
+    if finite.size == 0:
+        return stop
+    x, y = (float(v) for v in commands[finite[-1]])
+    reach = float(np.sum(machine.link_length))
+    detail = (
+        f"no joint angles reach the next command; the last one reached was the tip at "
+        f"({x:.3f}, {y:.3f}) m, {math.hypot(x, y):.3f} m from the boom joint (links "
+        f"{reach:.3f} m in all)"
+    )
+    return dataclasses.replace(stop, detail=detail)
+
+
 def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:
     """Build the Result of a run from its recorded arrays."""
     from excavsim.sim.open_loop import plant_signals
@@ -238,6 +256,8 @@ def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Re
     rec = states[:ticks]  # the state at each tick, before its command acts
     out = outputs[:ticks]
     stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, states[ticks])
+    if stop is not None and stop.cause is StopCause.UNREACHABLE and setup.params.cartesian:
+        stop = _unreachable_in_words(stop, m, TICK_OUTPUTS.view(out, "command"))
     u = TICK_OUTPUTS.view(out, "u")
     signals, units = plant_signals(m, rec, u, None, t, None)
     output_units = TICK_OUTPUTS.units()
