@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 from pathlib import Path
 
@@ -145,3 +146,25 @@ def test_concurrent_writers_do_not_corrupt(tmp_path):
     assert errors == []
     assert target.read_text() in contents
     assert _names(tmp_path) == ["shared.txt"]
+
+
+@pytest.mark.skipif(os.name != "posix", reason="pids are checked on POSIX")
+def test_the_next_write_removes_what_a_killed_writer_left(tmp_path):
+    """A writer killed mid-write (SIGKILL) leaves its temporary file; the next write of the same
+    target removes it when its pid no longer runs, and keeps a live writer's."""
+    import subprocess
+    import sys
+
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    dead_pid = int(dead.stdout)
+    target = tmp_path / "signals.csv"
+    stale = tmp_path / f".signals.csv.{dead_pid}-abcdef.tmp"
+    live = tmp_path / ".signals.csv.1-abcdef.tmp"  # pid 1 always runs
+    other = tmp_path / f".metrics.json.{dead_pid}-abcdef.tmp"  # another target's: not this write's
+    for p in (stale, live, other):
+        p.write_text("half")
+    write_text_atomic(target, "done")
+    assert target.read_text() == "done"
+    assert not stale.exists() and live.exists() and other.exists()

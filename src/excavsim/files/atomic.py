@@ -9,12 +9,15 @@ target is left as it was: a reader sees the old file or the new one, never half 
 
 Temporary names are ``.<name>.<pid>-<random>.tmp``: hidden, unique per call (two processes or
 threads writing the same target never share a temporary file; the last rename wins), and
-recognisable, so a folder can be cleaned of those a killed process left (:data:`TEMPORARY_GLOB`).
+recognisable, so a folder can be cleaned of those a killed process left (:data:`TEMPORARY_GLOB`):
+the next write of the same target removes the temporaries of writers that no longer run
+(:func:`remove_stale_temporaries`), so a SIGKILL mid-write leaves nothing stale for long.
 """
 
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -53,6 +56,34 @@ def _fsync_folder(folder: Path) -> None:
             os.close(fd)
 
 
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (POSIX; elsewhere every pid counts as alive)."""
+    if os.name != "posix":
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, owned by someone else
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: Path) -> list[Path]:
+    """Remove the temporary files of ``path`` (``.<name>.<pid>-<random>.tmp``) that a process
+    killed while writing it left: those whose pid no longer runs. Another writer's live temporary
+    is kept. Returns what was removed."""
+    removed = []
+    prefix = f".{path.name}."
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*-*.tmp"):
+        pid = tmp.name[len(prefix) :].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+                removed.append(tmp)
+    return removed
+
+
 def write_all_atomic(writers: Mapping[str | Path, Writer], fsync: bool = True) -> list[Path]:
     """Write every file to a temporary name first, then rename them all; the target paths.
 
@@ -67,6 +98,8 @@ def write_all_atomic(writers: Mapping[str | Path, Writer], fsync: bool = True) -
             path = Path(target)
             if path in temps:
                 raise ValueError(f"{path}: given twice")
+            if path.parent.is_dir():
+                remove_stale_temporaries(path)  # what a writer killed earlier left of this file
             tmp = temporary_name(path)
             temps[path] = tmp
             write(tmp)
