@@ -238,6 +238,8 @@ def test_a_controller_out_of_reach_stops_the_run():
     result = excavsim.simulate(excavsim.load_scenario("step-arm"), controller=Away())
     assert result.stop is not None and result.stop.cause is StopCause.UNREACHABLE
     assert len(result.t) == 11
+    # the stop says what the controller said
+    assert result.stop.detail == "hold: UnreachableError: tip (30, 0) m out of reach"  # its name
 
 
 # ----------------------------------------------------------------------- restarts

@@ -24,7 +24,7 @@ from excavsim.control.tick_outputs import OUTPUT_COLUMNS, TICK_OUTPUTS
 from excavsim.model import dynamics, kinematics, linkage, plant
 from excavsim.model.environment import FixedGround
 from excavsim.model.joints import JOINTS
-from excavsim.model.valid_range import Stop, StopCause
+from excavsim.model.valid_range import StopCause
 from excavsim.sim.open_loop import substeps
 from excavsim.sim.result import Result
 
@@ -231,33 +231,51 @@ def _step_meta(setup: Setup) -> dict:
     return {"stroke_step": {"joint": joint, "time": float(step.time), "size": float(step.size)}}
 
 
-def _unreachable_in_words(stop: Stop, machine, commands) -> Stop:
-    """The stop for a tip command out of reach, with the last command that was reached (the
-    failing tick's row is not recorded) and the machine's reach."""
+def unreachable_detail(machine, commands) -> str | None:
+    """Words for a stop of the built-in controller's tip command out of reach: the last command
+    that was reached (the failing tick's is not recorded) and the machine's reach; None when no
+    command was recorded."""
     finite = np.flatnonzero(np.all(np.isfinite(commands), axis=1))
     if finite.size == 0:
-        return stop
+        return None
     x, y = (float(v) for v in commands[finite[-1]])
     reach = float(np.sum(machine.link_length))
-    detail = (
+    return (
         f"no joint angles reach the next command; the last one reached was the tip at "
         f"({x:.3f}, {y:.3f}) m, {math.hypot(x, y):.3f} m from the boom joint (links "
         f"{reach:.3f} m in all)"
     )
-    return dataclasses.replace(stop, detail=detail)
 
 
-def assemble(setup: Setup, states, outputs, status, where, ticks, backend) -> Result:
-    """Build the Result of a run from its recorded arrays."""
+def stop_of(setup: Setup, status, where, ticks, state, outputs, stop_detail=None):
+    """The :class:`~excavsim.model.valid_range.Stop` of a run after ``ticks`` ticks (None inside
+    the valid range); a tip command out of reach is worded by ``stop_detail`` when the caller
+    knows more (a controller's own message), else by :func:`unreachable_detail` of the recorded
+    commands ``outputs`` (ticks, TICK_OUTPUTS)."""
+    m = setup.params.machine
+    stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, state)
+    if stop is not None and stop.cause is StopCause.UNREACHABLE:
+        if stop_detail is None and setup.params.cartesian:
+            stop_detail = unreachable_detail(m, TICK_OUTPUTS.view(outputs, "command"))
+        if stop_detail is not None:
+            stop = dataclasses.replace(stop, detail=stop_detail)
+    return stop
+
+
+def assemble(
+    setup: Setup, states, outputs, status, where, ticks, backend, stop_detail: str | None = None
+) -> Result:
+    """Build the Result of a run from its recorded arrays; ``stop_detail`` words the stop where
+    the caller knows more than the status code (a tip command out of reach: the per-tick
+    stepping knows the command or the controller's message; otherwise the recorded commands
+    give the last one reached)."""
     from excavsim.sim.open_loop import plant_signals
 
     m = setup.params.machine
     t = setup.t[:ticks]
     rec = states[:ticks]  # the state at each tick, before its command acts
     out = outputs[:ticks]
-    stop = plant.stop_from_status(m, status, where, ticks * setup.params.period, states[ticks])
-    if stop is not None and stop.cause is StopCause.UNREACHABLE and setup.params.cartesian:
-        stop = _unreachable_in_words(stop, m, TICK_OUTPUTS.view(out, "command"))
+    stop = stop_of(setup, status, where, ticks, states[ticks], out, stop_detail)
     u = TICK_OUTPUTS.view(out, "u")
     signals, units = plant_signals(m, rec, u, None, t, None)
     output_units = TICK_OUTPUTS.units()

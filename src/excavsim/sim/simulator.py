@@ -152,6 +152,7 @@ class Simulator:
         self._k = 0
         self._status = compiled_plant.OK
         self._where = -1
+        self._stop_detail: str | None = None  # words for an unreachable stop (stop_unreachable)
         self._work = np.zeros((6, plant.STATE_SIZE))
         self._geometry = np.zeros((2, 3))
         self._sensor_memory = initial_sensor_memory()
@@ -199,8 +200,14 @@ class Simulator:
         """``None`` while the run is inside the valid range, else its :class:`Stop`."""
         if self._status == compiled_plant.OK:
             return None
-        return plant.stop_from_status(
-            self.setup.params.machine, self._status, self._where, self.time, self._x
+        return closed_loop.stop_of(
+            self.setup,
+            self._status,
+            self._where,
+            self._k,
+            self._x,
+            self._outputs[: self._k],
+            self._stop_detail,
         )
 
     def step(self, command=None) -> Observation:
@@ -322,9 +329,11 @@ class Simulator:
             self._own = set(empty.names())
         return self._own
 
-    def stop_unreachable(self) -> None:
-        """End the run here: the controller commanded a tip pose out of reach."""
+    def stop_unreachable(self, detail: str | None = None) -> None:
+        """End the run here: the controller commanded a tip pose out of reach (``detail``: in
+        words, e.g. the controller's own message)."""
         self._status = compiled_plant.UNREACHABLE
+        self._stop_detail = detail
         self._k = min(self._k + 1, self._n)
         self._states[self._k] = self._x
 
@@ -339,6 +348,7 @@ class Simulator:
             self._where,
             ticks,
             backend,
+            stop_detail=self._stop_detail,
         )
         if not self._extra and controller is None:
             return r
@@ -536,8 +546,8 @@ def run_controller(
         where = _Where(name, sim.tick, sim.time)
         try:
             returned = controller.step(state, obs)
-        except kinematics.UnreachableError:
-            sim.stop_unreachable()
+        except kinematics.UnreachableError as exc:
+            sim.stop_unreachable(f"{name}: {_error_text(exc)}")
             break
         except ContactModelError:
             raise  # the contact model's fault, named by it
