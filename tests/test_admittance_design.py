@@ -102,8 +102,8 @@ def test_the_designed_admittance_holds_the_margins_on_every_loop():
             assert ad.margins(lp).holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
         # the next omega_f on the grid would break a margin: the design is the largest
         w = design.omega[axis] * 1.2
-        k = [ke for ke, _ in ad._environments(s, axis)]
-        b = [be for _, be in ad._environments(s, axis)]
+        k = [ke for ke, _ in force_loop.ground_extremes(s, axis)]
+        b = [be for _, be in force_loop.ground_extremes(s, axis)]
         kd = float(np.sqrt(min(k) * max(k)))
         placed = ad.triple_pole(w, kd, max(b) * kd / max(k), PERIOD)
         assert placed is not None

@@ -128,17 +128,6 @@ class AdmittanceDesign:
     worst: tuple[force_loop.LoopMargins, ...]
 
 
-def _environments(scenario, axis: int) -> list[tuple[float, float]]:
-    """(K_e, B_e) at the extremes of the axis' ground (a time-varying sine: both ends; K_e > 0)."""
-    env = scenario.environment
-    if env.ground is not None:
-        return [(env.ground.normal_stiffness, env.ground.normal_damping)]
-    k, b = env.stiffness[axis], env.damping[axis]
-    ends = [(k.offset - abs(k.amplitude), b.offset - abs(b.amplitude))]
-    ends.append((k.offset + abs(k.amplitude), b.offset + abs(b.amplitude)))
-    return [(ke, max(be, 0.0)) for ke, be in ends if ke > 0.0]
-
-
 def _servos(scenario) -> list[tuple[sm.StrokePlant, float, float]]:
     """(plant, K_p, K_i) of the boom's and the arm's servo at the path's start, middle and end
     poses, each direction of travel (the task's poses of :func:`servo_margins.task_poses`)."""
@@ -168,7 +157,7 @@ def loops(scenario, axis: int, mass: float, damping: float, adaptation_gain: flo
     return [
         AdmittanceLoop(mass, damping, adaptation_gain, ke, be, period, plant, kp, ki, cutoff)
         for plant, kp, ki in (_servos(scenario) if servos is None else servos)
-        for ke, be in _environments(scenario, axis)
+        for ke, be in force_loop.ground_extremes(scenario, axis)
     ]
 
 
@@ -183,7 +172,7 @@ def design_admittance(
     servos = _servos(scenario)
     chosen = []
     for axis in (0, 1):
-        ends = _environments(scenario, axis)
+        ends = force_loop.ground_extremes(scenario, axis)
         if not ends:
             raise ValueError(f"axis {'xy'[axis]}: the ground has no stiffness: no force loop")
         # the design ground: the geometric mean of the extremes, so that the loop gain is off
@@ -200,7 +189,7 @@ def design_admittance(
             found = [margins(lp) for lp in loops(scenario, axis, mass, damping, eta, servos)]
             if not all(f.holds(gain_margin_db, phase_margin_deg) for f in found):
                 break
-            best = (float(omega), k_design, b_design)
+            best = (float(omega), placed)
         if best is None:
             raise ValueError(
                 f"axis {'xy'[axis]}: no admittance keeps GM >= {gain_margin_db:g} dB and "
@@ -208,22 +197,14 @@ def design_admittance(
             )
         chosen.append(best)
     # one eta for both axes: the slower adaptation; M and B of each axis at its own omega_f
-    etas = [triple_pole(w, k, b, period)[2] for w, k, b in chosen]
-    eta = float(f"{min(etas):.3g}")
+    eta = float(f"{min(placed[2] for _, placed in chosen):.3g}")
     mass, damping, worst = np.empty(2), np.empty(2), []
-    for axis, (w, k, b) in enumerate(chosen):
-        m, d, _ = triple_pole(w, k, b, period)
+    for axis, (_, (m, d, _)) in enumerate(chosen):
         mass[axis], damping[axis] = float(f"{m:.3g}"), float(f"{d:.3g}")
         found = [
             margins(lp) for lp in loops(scenario, axis, mass[axis], damping[axis], eta, servos)
         ]
-        worst.append(
-            force_loop.LoopMargins(
-                min(f.gain_margin_db for f in found),
-                min(f.phase_margin_deg for f in found),
-                float(np.nanmin([f.crossover for f in found])),
-            )
-        )
+        worst.append(force_loop.worst_of(found))
     return AdmittanceDesign(mass, damping, eta, np.array([c[0] for c in chosen]), tuple(worst))
 
 

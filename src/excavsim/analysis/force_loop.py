@@ -151,32 +151,39 @@ def servo_bandwidth(machine, servo_gain, pose) -> float:
     return min(gains)
 
 
+def ground_extremes(scenario, axis: int) -> list[tuple[float, float]]:
+    """(K_e [N/m], B_e [N s/m]) of axis ``axis`` (0 x, 1 y) at the extremes of a scenario's
+    ground: a fixed ground's normal law, or both ends of a time-varying sine (the least and the
+    largest stiffness, each with the damping at the same end); a stiffness of 0 is left out (a
+    ground softened to nothing carries no force: no force loop to hold)."""
+    env = scenario.environment
+    if env.ground is not None:  # a fixed ground: its normal law on both axes
+        ends = [(env.ground.normal_stiffness, env.ground.normal_damping)]
+    else:
+        k, b = env.stiffness[axis], env.damping[axis]
+        ends = [
+            (k.offset - abs(k.amplitude), b.offset - abs(b.amplitude)),
+            (k.offset + abs(k.amplitude), b.offset + abs(b.amplitude)),
+        ]
+    return [(float(ke), float(be)) for ke, be in ends if ke > 0.0]
+
+
 def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
     """The loop of axis ``axis`` (0 x, 1 y) of a scenario's paper architecture at the extremes of
     its environment (the least and the largest stiffness of a time-varying one) and at the path's
     start, middle and end poses; the design must hold on every one."""
     from excavsim.model import kinematics
 
-    env = scenario.environment
     ctrl = scenario.controller
     m = scenario.machine
     path = scenario.path_object()
     times = np.linspace(path.t0, path.t1, 3)
     points = np.asarray(path.position(times), dtype=float).reshape(-1, 2)
     poses = kinematics.inverse_batch(m, points, scenario.path.orientation)
-    if env.ground is not None:  # a fixed ground: its normal law on both axes
-        stiffness = [env.ground.normal_stiffness]
-        damping = [env.ground.normal_damping]
-    else:
-        k, b = env.stiffness[axis], env.damping[axis]
-        stiffness = [k.offset - abs(k.amplitude), k.offset + abs(k.amplitude)]
-        damping = [b.offset - abs(b.amplitude), b.offset + abs(b.amplitude)]
     plants = []
     for pose in poses:
         ws = servo_bandwidth(m, ctrl.servo.proportional_gain, pose)
-        for ke, be in zip(stiffness, damping, strict=True):
-            if ke <= 0.0:
-                continue  # a ground softened to nothing carries no force: no loop to hold
+        for ke, be in ground_extremes(scenario, axis):
             plants.append(
                 ForceLoopPlant(
                     mass=float(ctrl.impedance.mass[axis]),
@@ -192,6 +199,15 @@ def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
     return plants
 
 
+def worst_of(found: list[LoopMargins]) -> LoopMargins:
+    """The least gain and phase margins and the lowest crossover of several loops."""
+    return LoopMargins(
+        min(f.gain_margin_db for f in found),
+        min(f.phase_margin_deg for f in found),
+        float(np.nanmin([f.crossover for f in found])),
+    )
+
+
 def design_for(scenario) -> tuple[np.ndarray, list[LoopMargins]]:
     """k_F (2,) [1/s] for a scenario (the least of :func:`design_gain` over
     :func:`plants_for` of each axis) and the worst margins it gives per axis."""
@@ -202,14 +218,7 @@ def design_for(scenario) -> tuple[np.ndarray, list[LoopMargins]]:
             raise ValueError("the environment has no stiffness: there is no force loop to design")
         gain = min(design_gain(p) for p in plants)
         gains.append(gain)
-        found = [margins(p, gain) for p in plants]
-        worst.append(
-            LoopMargins(
-                min(f.gain_margin_db for f in found),
-                min(f.phase_margin_deg for f in found),
-                float(np.nanmin([f.crossover for f in found])),
-            )
-        )
+        worst.append(worst_of([margins(p, gain) for p in plants]))
     return np.asarray(gains), worst
 
 

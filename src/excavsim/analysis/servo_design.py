@@ -312,6 +312,7 @@ def design_servo(
     for i, q in enumerate(poses.q):
         dirs = poses.directions[i] if direction == "path" else np.full(3, "both", dtype=object)
         bare.append(sm.pose_plants(machine, q, dirs))
+    per_cylinder = [[p for row in bare for p in row[j]] for j in range(3)]  # without feedback
     kpf = np.array(sv.pressure_feedback_gain, dtype=float)
     cutoff = float(sv.pressure_feedback_cutoff)
     damping_before, damping_after = np.full(3, np.nan), np.full(3, np.nan)
@@ -319,11 +320,7 @@ def design_servo(
     def designs(kpf, cutoff):
         """The PI design of each cylinder on the plants with the feedback (K_pf, omega_pf)."""
         plants = [
-            [
-                p.with_pressure_feedback(kpf[j], cutoff) if kpf[j] else p
-                for row in bare
-                for p in row[j]
-            ]
+            [p.with_pressure_feedback(kpf[j], cutoff) if kpf[j] else p for p in per_cylinder[j]]
             for j in range(3)
         ]
         found = [
@@ -333,14 +330,15 @@ def design_servo(
         return plants, found
 
     if pressure_feedback:
-        lowest = min(p.omega_h for row in bare for c in row for p in c)
+        lowest = min(p.omega_h for plants_j in per_cylinder for p in plants_j)
         best = None
         for fraction in PF_CUTOFF_FRACTIONS:
             cut = float(f"{fraction * lowest:.3g}")
             gains, before_j, after_j = np.zeros(3), np.full(3, np.nan), np.full(3, np.nan)
             for j in range(3):
-                plants_j = [p for row in bare for p in row[j]]
-                gains[j], before_j[j], after_j[j] = design_pressure_feedback(plants_j, period, cut)
+                gains[j], before_j[j], after_j[j] = design_pressure_feedback(
+                    per_cylinder[j], period, cut
+                )
             plants_found = designs(gains, cut)
             score = min(f[2] if f is not None else 0.0 for f in plants_found[1])
             if best is None or score > best[0]:
