@@ -500,7 +500,7 @@ def sweep(
 
     from excavsim.config.scenario import load_scenario
     from excavsim.study import batch as sw
-    from excavsim.study.interrupt import Terminated, sigterm_as_interrupt
+    from excavsim.study.interrupt import Terminated
     from excavsim.study.variation import with_settings
 
     state: dict = {}
@@ -532,7 +532,7 @@ def sweep(
         with _bad_input():
             if dask is not None:
                 client = sw.connect(dask)
-            with bar, sigterm_as_interrupt():  # SIGTERM (timeout, a scheduler) as Ctrl-C
+            with bar:  # SIGTERM arrives as Ctrl-C (main's sigterm_as_interrupt): kept below
                 table = sw.sweep(
                     sc,
                     vary=vary or None,
