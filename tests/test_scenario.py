@@ -201,10 +201,12 @@ def _differences(a: dict, b: dict, where: str = "") -> set[str]:
 def test_wellposed_differs_from_paper_in_the_y_sine_amplitudes_and_the_force_loop():
     """The well-posed variant changes the y sine amplitudes, closes the outer force loop
     ([controller.force_feedback], absent from paper-levelling.toml) and leaves contour
-    compensation off (it costs the machine's force there); the servos are the same."""
+    compensation off (it costs the machine's force there); the servos are the same gains, which
+    it designs afresh for another path at set-up (``design``)."""
     assert _differences(_DATA["paper-levelling"], _DATA["paper-levelling-wellposed"]) == {
         "name",
         "description",
+        "controller.servo.design",
         "environment.stiffness_y.amplitude",
         "environment.damping_y.amplitude",
         "controller.force_feedback",
@@ -1455,7 +1457,7 @@ def test_replace_unknown_field(paper):
         paper.replace(controller__servo__gain=1.0)
     assert _one_line(str(info.value), "scenario 'paper-levelling' (replace)").endswith(
         "controller__servo__gain: unknown field; fields: kind, proportional_gain, integral_gain, "
-        "feedforward_gain, leak_constant, pressure_feedback_gain, pressure_feedback_cutoff"
+        "feedforward_gain, leak_constant, pressure_feedback_gain, pressure_feedback_cutoff, design"
     )
 
 

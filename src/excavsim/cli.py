@@ -501,9 +501,12 @@ def run(
     except BadInput as exc:
         raise _fail(exc) from None
     warned = warning_text(caught)
+    ran = _as_run(sc)  # with the servos it ran (designed for its path where the file asks)
+    if ran is not sc and user is None:
+        sys.stderr.write(f"excavsim: note: {_designed_servo_note(result.meta['servo'])}\n")
     # the servo margin check (the built-in servos only) joins the run's one warning line
-    margin_warning = _servo_margin_warning(sc) if user is None else ""
-    admittance_warning = _admittance_margin_warning(sc) if user is None else ""
+    margin_warning = _servo_margin_warning(ran) if user is None else ""
+    admittance_warning = _admittance_margin_warning(ran) if user is None else ""
     line = "; ".join(
         w for w in (_one_line(warned) if warned else "", margin_warning, admittance_warning) if w
     )
@@ -516,6 +519,7 @@ def run(
     m["backend"] = backend.value
     m["controller"] = result.meta.get("controller", "built-in")
     m["settings"] = list(settings or [])
+    m["servo"] = result.meta["servo"]  # the gains run (SI), designed for the path or the file's
     m["warnings"] = warned
     # the windows the metrics were scored on (the overview shades the same); none for a stroke step
     m["windows_s"] = None if windows is None else {k: list(v) for k, v in asdict(windows).items()}
@@ -962,6 +966,36 @@ def show_machine(name: Annotated[str, typer.Argument(help="A built-in machine na
 
 #: Poses the run's margin check looks at (ends included): cheap, and the margins change slowly.
 RUN_CHECK_POSES = 5
+
+
+def _as_run(sc):
+    """``sc`` with the servos a run of it uses: designed for its path when
+    ``[controller.servo] design`` asks (sim.servo_for_path; the design is cached by then)."""
+    from excavsim.sim.servo_for_path import designed
+
+    try:
+        return designed(sc)
+    except ValueError:  # a pose the design cannot hold: the run itself reported it
+        return sc
+
+
+def _designed_servo_note(servo: dict) -> str:
+    """The one line saying which gains were designed for the run's path."""
+
+    def three(key: str) -> str:
+        return ", ".join(f"{v:.4g}" for v in servo[key])
+
+    return (
+        f"the stroke servos are designed for this run's path (controller.servo.design = "
+        f"{servo['design']}): K_p {three('proportional_gain')} V/m, K_i "
+        f"{three('integral_gain')} V/(m s), K_ff {three('feedforward_gain')} s^2"
+        + (
+            f", K_pf {three('pressure_feedback_gain')} V/Pa, omega_pf "
+            f"{servo['pressure_feedback_cutoff']:.4g} rad/s"
+            if servo["design"] == "pi-and-pressure-feedback"
+            else ""
+        )
+    )
 
 
 def _servo_margin_warning(sc) -> str:

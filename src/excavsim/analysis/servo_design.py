@@ -46,6 +46,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from decimal import ROUND_DOWN, Decimal
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -127,23 +128,25 @@ class ServoDesign:
 
 
 def _round_down(x: float, digits: int = 3) -> float:
-    """``x`` to ``digits`` significant figures, rounded towards zero."""
+    """``x`` to ``digits`` significant figures, rounded towards zero, as the float nearest that
+    decimal (84.1, not 84.10000000000001: the value a file of it reads back)."""
     if x == 0.0 or not math.isfinite(x):
         return x
-    scale = 10.0 ** (math.floor(math.log10(abs(x))) - digits + 1)
-    return math.floor(x / scale) * scale
+    exponent = Decimal(repr(x)).adjusted() - digits + 1
+    return float(Decimal(repr(x)).quantize(Decimal(f"1e{exponent}"), rounding=ROUND_DOWN))
 
 
 def _column(responses, omega, corner, gains, period, gm_db, pm_deg):
     """For one corner omega_i and every K_p of ``gains``: margins hold at every pose (bool) and
     the worst pose's crossover [rad/s]."""
     ok = np.ones(len(gains), dtype=bool)
-    worst = np.full(len(gains), np.inf)
+    worst = np.full(len(gains), np.inf)  # meaningful where ok only
     pi = sm.pi_response(1.0, corner, period, omega)
     for r in responses:
-        upper, lower, pm, crossover, _ = sm.scaled_margins(pi * r, omega, gains)
-        ok &= (upper >= gm_db) & (lower >= gm_db) & (pm >= pm_deg) & np.isfinite(crossover)
-        worst = np.minimum(worst, np.where(np.isfinite(crossover), crossover, 0.0))
+        live = np.flatnonzero(ok)  # a gain that failed at one pose is out: not evaluated again
+        upper, lower, pm, crossover, _ = sm.scaled_margins(pi * r, omega, gains[live])
+        ok[live] = (upper >= gm_db) & (lower >= gm_db) & (pm >= pm_deg) & np.isfinite(crossover)
+        worst[live] = np.minimum(worst[live], np.where(np.isfinite(crossover), crossover, 0.0))
         if not ok.any():
             break
     return ok, worst
@@ -428,26 +431,24 @@ def source_text(design: ServoDesign, joint: int) -> str:
     )
 
 
-def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Scenario:
-    """``scenario`` with the designed ``[controller.servo]`` gains (:func:`design_servo` when no
-    design is given), every other value unchanged; each designed value's ``source`` says so."""
-    if design is None:
-        design = design_servo(scenario)
+def tuned_values(scenario: Scenario, design: ServoDesign) -> dict[str, tuple[object, str]]:
+    """The ``[controller.servo]`` values of ``design`` that :func:`tuned_scenario` writes, by key
+    (``"proportional_gain"``, ...): each its value (a float or a list of three, SI) and the
+    ``source`` text saying how it was designed. K_pf and omega_pf only where they changed."""
     sources = "; ".join(f"{JOINTS[j]} {source_text(design, j)}" for j in range(3))
-    out = scenario.replace(
-        controller__servo__proportional_gain=design.proportional_gain,
-        controller__servo__integral_gain=design.integral_gain,
-        controller__servo__feedforward_gain=design.feedforward_gain,
-    )
+    out: dict[str, tuple[object, str]] = {
+        "proportional_gain": (design.proportional_gain.tolist(), sources),
+        "integral_gain": (design.integral_gain.tolist(), sources),
+        "feedforward_gain": (
+            design.feedforward_gain.tolist(),
+            sources + "; K_ff = 1/(K_i K_vel) with K_vel of the task direction (docs/basis.md §5)",
+        ),
+    }
     sv = scenario.controller.servo
     if not (
         np.array_equal(design.pressure_feedback_gain, sv.pressure_feedback_gain)
         and design.pressure_feedback_cutoff == sv.pressure_feedback_cutoff
     ):
-        out = out.replace(
-            controller__servo__pressure_feedback_gain=design.pressure_feedback_gain,
-            controller__servo__pressure_feedback_cutoff=design.pressure_feedback_cutoff,
-        )
         text = (
             f"designed by excavsim tune: least damped mode zeta >= {PF_TARGET_DAMPING:g} "
             f"where reachable (worst before {np.round(design.damping_before, 3).tolist()}, "
@@ -455,15 +456,30 @@ def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Sce
             f"{', '.join(f'{f:g}' for f in PF_CUTOFF_FRACTIONS)} min omega_h the one that lets "
             "the slowest PI be fastest"
         )
-        for key in ("pressure_feedback_gain", "pressure_feedback_cutoff"):
-            out = out.with_source(f"controller.servo.{key}", text)
-    for key, extra in (
-        ("proportional_gain", ""),
-        ("integral_gain", ""),
-        (
-            "feedforward_gain",
-            "; K_ff = 1/(K_i K_vel) with K_vel of the task direction (docs/basis.md §5)",
-        ),
-    ):
-        out = out.with_source(f"controller.servo.{key}", sources + extra)
+        out["pressure_feedback_gain"] = (design.pressure_feedback_gain.tolist(), text)
+        out["pressure_feedback_cutoff"] = (float(design.pressure_feedback_cutoff), text)
     return out
+
+
+def with_servo_values(scenario: Scenario, values: dict[str, tuple[object, str]]) -> Scenario:
+    """``scenario`` with the ``[controller.servo]`` ``values`` of :func:`tuned_values` (each key's
+    value and its ``source``), every other value unchanged."""
+    out = scenario.replace(
+        **{
+            f"controller__servo__{key}": np.asarray(v, dtype=float) if isinstance(v, list) else v
+            for key, (v, _) in values.items()
+        },
+        # given with them, so the scenario's set-up design stays as it is (not turned off)
+        controller__servo__design=scenario.controller.servo.design,
+    )
+    for key, (_, text) in values.items():
+        out = out.with_source(f"controller.servo.{key}", text)
+    return out
+
+
+def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Scenario:
+    """``scenario`` with the designed ``[controller.servo]`` gains (:func:`design_servo` when no
+    design is given), every other value unchanged; each designed value's ``source`` says so."""
+    if design is None:
+        design = design_servo(scenario)
+    return with_servo_values(scenario, tuned_values(scenario, design))

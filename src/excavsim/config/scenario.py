@@ -98,6 +98,42 @@ class ServoKind(enum.Enum):
     PI = "pi"  # linear PI baseline: the same law with a -> infinity
 
 
+class ServoDesignMode(enum.Enum):
+    """Whether the stroke servos are designed at set-up for the run's own path
+    (``[controller.servo] design``; sim.servo_for_path, docs/parts/controllers.md)."""
+
+    NONE = "none"  # the file's gains as they are
+    PI = "pi"  # K_p, K_i, K_ff designed for the run's path, as `excavsim tune`
+    PI_AND_PRESSURE_FEEDBACK = (
+        "pi-and-pressure-feedback"  # and K_pf, omega_pf (tune --pressure-feedback)
+    )
+
+
+#: The ``[controller.servo]`` values ``design`` writes at set-up. Changing one (``with_value``,
+#: ``replace``, ``--set``, a sweep's KEY) sets ``design = "none"`` with it, so that the value set
+#: is the value run, unless ``design`` is given in the same change.
+DESIGNED_SERVO_KEYS = tuple(
+    f"controller.servo.{k}"
+    for k in (
+        "proportional_gain",
+        "integral_gain",
+        "feedforward_gain",
+        "pressure_feedback_gain",
+        "pressure_feedback_cutoff",
+    )
+)
+
+
+def _turns_design_off(scenario: Scenario, dotted_key: str) -> bool:
+    """True when changing ``dotted_key`` (an element ``[i]`` or a ``.unit`` included) changes a
+    value that ``scenario``'s servo design would write over."""
+    base = re.sub(r"\[\d+\]$", "", dotted_key)
+    base = base.removesuffix(".unit").removesuffix(".value")
+    return (
+        base in DESIGNED_SERVO_KEYS and scenario.controller.servo.design is not ServoDesignMode.NONE
+    )
+
+
 class ContactKind(enum.Enum):
     """The environment's contact law (``[environment] kind``)."""
 
@@ -312,7 +348,9 @@ class ServoSpec:
     ``proportional_gain`` K_p [V/m], ``integral_gain`` K_i [V/(m s)], ``feedforward_gain`` K_ff
     [s^2], ``leak_constant`` a [(m/s)^2] (NPI only); the dynamic pressure feedback [A]
     (control.pressure_feedback): ``pressure_feedback_gain`` K_pf [V/Pa] (0: off) and
-    ``pressure_feedback_cutoff`` omega_pf [rad/s].
+    ``pressure_feedback_cutoff`` omega_pf [rad/s]; ``design``: the gains designed at set-up
+    for the run's own path (the file's values are then the fallback of a cylinder whose design
+    fails).
     """
 
     kind: ServoKind
@@ -322,6 +360,7 @@ class ServoSpec:
     leak_constant: float
     pressure_feedback_gain: np.ndarray = field(default_factory=lambda: np.zeros(3))
     pressure_feedback_cutoff: float = 0.0
+    design: ServoDesignMode = ServoDesignMode.NONE
 
     def __post_init__(self) -> None:
         _set_arrays(
@@ -881,6 +920,18 @@ SCHEMA: tuple[KeySpec, ...] = (
         default=0.0,
     ),
     KeySpec(
+        "controller.servo.design",
+        "controller.servo.design",
+        "choice",
+        choices=ServoDesignMode,
+        optional=True,
+        default=ServoDesignMode.NONE,
+        meaning="`none`: the gains above; `pi`: K_p, K_i, K_ff designed at set-up for the run's "
+        "own path (GM ≥ 6 dB, PM ≥ 45°, as `excavsim tune`; cached); "
+        "`pi-and-pressure-feedback`: K_pf, ω_pf too (as `tune --pressure-feedback`); the "
+        "gains above stay the fallback (docs/parts/controllers.md)",
+    ),
+    KeySpec(
         "controller.contour.enabled",
         "controller.contour.enabled",
         "bool",
@@ -1155,6 +1206,9 @@ class Scenario:
         by name or path (``machine="paper"``) or by :meth:`with_value` (``"machine.boom.mass"``).
         """
         where = f"scenario {self.name!r} (replace)"
+        given = {".".join(k.split("__")) for k in changes}
+        if given & set(DESIGNED_SERVO_KEYS) and "controller.servo.design" not in given:
+            changes = {**changes, "controller__servo__design": ServoDesignMode.NONE}  # yours
         tree: dict[str, Any] = {}
         for key, value in changes.items():
             parts = key.split("__")
@@ -1202,6 +1256,8 @@ class Scenario:
             _add_window(data, parts[1], value, self.scoring)
         else:
             _set_existing(data, parts, value, dotted_key, where)
+        if _turns_design_off(self, dotted_key):  # a gain you set is the gain you get
+            data["controller"]["servo"]["design"] = ServoDesignMode.NONE.value
         return self._reread(data, f"with {dotted_key} = {value!r}")
 
     def with_source(self, dotted_key: str, text: str) -> Scenario:

@@ -217,6 +217,8 @@ def _quick_changes(scenario, kind: RunKind) -> list[tuple[str, object]]:
     start, end = points[0], points[-1]
     new_end = start + QUICK_PATH_FRACTION * (end - start)
     return [  # the path first: its end may not lie after the run's end
+        # the full run's servos (the file's, designed for its whole path), not ones for the stub
+        ("controller.servo.design", "none"),
         ("path.points", [start.tolist(), new_end.tolist()]),
         ("path.end_time", QUICK_PATH_END_TIME),
         ("timing.duration", QUICK_LEVELLING_DURATION),

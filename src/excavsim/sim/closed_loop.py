@@ -84,8 +84,12 @@ def build(scenario) -> Setup:
 
 
 def _build(scenario) -> Setup:
-    from excavsim.config.scenario import PathKind, ServoKind
+    from excavsim.config.scenario import PathKind, ServoDesignMode, ServoKind
 
+    if scenario.controller.servo.design is not ServoDesignMode.NONE:
+        from excavsim.sim.servo_for_path import designed
+
+        scenario = designed(scenario)  # the servos of the run's own path (setup.scenario has them)
     m = scenario.machine
     timing = scenario.timing
     n_sub = substeps(timing.control_period, timing.plant_step)
@@ -192,6 +196,23 @@ def _build(scenario) -> Setup:
         force_noise=sensor.noise_samples(n),
         integrator=integrator_block(m, timing, n_sub),
     )
+
+
+def _servo_meta(servo) -> dict:
+    """The stroke servos' gains a run used (SI) and whether they were designed for its path."""
+    return {
+        "design": servo.design.value,
+        **{
+            key: np.asarray(getattr(servo, key), dtype=float).tolist()
+            for key in (
+                "proportional_gain",
+                "integral_gain",
+                "feedforward_gain",
+                "pressure_feedback_gain",
+                "pressure_feedback_cutoff",
+            )
+        },
+    }
 
 
 def integrator_block(machine, timing, n_sub: int) -> np.ndarray:
@@ -342,6 +363,7 @@ def assemble(
             "control_period": setup.params.period,
             "backend": backend.value,
             "minimum_pressure": m.minimum_pressure,  # the chamber-pressure floor [Pa]
+            "servo": _servo_meta(setup.scenario.controller.servo),  # the gains run, designed or not
             # what the run's side view is drawn from (excavsim.viz.side_view)
             "machine": m,
             "contact": setup.params.contact,

@@ -54,7 +54,13 @@ from typing import Any
 
 import numpy as np
 
-from excavsim.config.scenario import KEYS, SCORING_WINDOWS, Scenario
+from excavsim.config.scenario import (
+    DESIGNED_SERVO_KEYS,
+    KEYS,
+    SCORING_WINDOWS,
+    Scenario,
+    ServoDesignMode,
+)
 from excavsim.files import units as file_units
 from excavsim.files.toml_reader import copy_tree, parse_toml
 from excavsim.files.units import UnitError, convert
@@ -634,6 +640,13 @@ def make_plan(
             # a window left to the default rule: with_value writes it (in s) for the variants
             if target.path[1] not in parse_toml(probe.source).get("scoring", {}):
                 probe = probe.with_value(target.base_key, getattr(probe.scoring, target.path[1]))
+    varied = {t.base_key for t in targets}
+    if (
+        varied & set(DESIGNED_SERVO_KEYS)
+        and "controller.servo.design" not in varied
+        and probe.controller.servo.design is not ServoDesignMode.NONE
+    ):  # a servo value varied is the value run: not designed over at set-up
+        probe = probe.with_value("controller.servo.design", ServoDesignMode.NONE.value)
     template = parse_toml(probe.source)
     axes = tuple(converted)  # numbers with a unit now in the file's
     values: tuple[tuple[Any, ...], ...]
