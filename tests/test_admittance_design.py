@@ -183,16 +183,20 @@ def test_response_margins_is_the_outer_loops_calculation():
 
 
 def test_run_margins_are_the_admittance_as_the_run_uses_it():
-    """hydraulic-levelling holds the margins on its own ground; a ground 3x stiffer in x with
-    its damping kept (M, B scaled by the stiffness' ratio, B_e / M lower, the loop's shape
-    changed) misses them in x only; the paper architecture has no admittance loop."""
+    """hydraulic-levelling holds the margins on its own ground, and on a ground 3x stiffer in x
+    with its damping kept (M, B and eta fitted to it: M, B scaled by the stiffness' ratio alone
+    missed them, GM 5.6 dB / PM 38 deg); 10x stiffer the fitted ideal loop is the same but the
+    servos' lag weighs more, and it misses them in x only; the paper architecture has no
+    admittance loop."""
     s = excavsim.load_scenario("hydraulic-levelling")
     x, y = ad.run_margins(s)
     assert x.holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
     assert y.holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
     x3, y3 = ad.run_margins(s.with_value("environment.stiffness_x.offset", 3000.0))
-    assert not x3.holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
-    assert y3 == y
+    assert x3.holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
+    x10, y10 = ad.run_margins(s.with_value("environment.stiffness_x.offset", 10000.0))
+    assert not x10.holds(ad.GAIN_MARGIN_DB, ad.PHASE_MARGIN_DEG)
+    assert y3 == y10 == y
     assert ad.run_margins(excavsim.load_scenario("paper-levelling-wellposed")) is None
     assert ad.run_margins(excavsim.load_scenario("step-boom")) is None
 
@@ -204,7 +208,7 @@ def test_run_warns_once_about_the_admittance_margins(capsys, tmp_path):
     code, _, err = invoke(capsys, "run", "hydraulic-levelling", *short, "-o", str(tmp_path / "a"))
     assert code in (0, None), err
     assert "Mode A admittance" not in err
-    stiff = ("--set", "environment.stiffness_x.offset=3000")
+    stiff = ("--set", "environment.stiffness_x.offset=10000")
     code, _, err = invoke(
         capsys, "run", "hydraulic-levelling", *short, *stiff, "-o", str(tmp_path / "b")
     )

@@ -415,13 +415,13 @@ def run_margins(scenario) -> tuple[force_loop.LoopMargins | None, ...] | None:
         or scenario.stroke_step is not None
     ):
         return None
-    mass, damping = force_loop.impedance_for_ground(scenario)
-    eta = float(scenario.controller.impedance.adaptation_gain)
+    mass, damping, eta = force_loop.impedance_for_ground(scenario)
     servos = _servos(scenario)
     out: list[force_loop.LoopMargins | None] = []
     for axis in (0, 1):
         found = [
-            margins(lp) for lp in loops(scenario, axis, mass[axis], damping[axis], eta, servos)
+            margins(lp)
+            for lp in loops(scenario, axis, mass[axis], damping[axis], float(eta[axis]), servos)
         ]
         out.append(force_loop.worst_of(found) if found else None)
     return tuple(out)

@@ -196,37 +196,67 @@ def least_stiffness(scenario, axis: int) -> float:
     return float(k.offset - abs(k.amplitude))
 
 
-def impedance_for_ground(scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The target M (2,) [kg] and B (2,) [N s/m] a run uses: the file's, or, when it gives a
-    ``reference_stiffness``, scaled to the run's ground: by its mean stiffness per axis over the
-    reference (:func:`excavsim.control.impedance.ground_scaled`), so that the force loop keeps
-    the loop it was designed as on any ground with the same B_e / K_e; with a
-    ``reference_damping`` too, by the larger of that and the mean damping's ratio: a ground
-    softened with its damping kept would otherwise raise the loop's high-frequency gain B_e / M
-    (measured: K_e / 3 with B_e kept on realistic-levelling, scaled by the stiffness alone, x RMS
-    1330 %; paper-levelling-wellposed leaves the valid range).
+def impedance_for_ground(scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The target M (2,) [kg], B (2,) [N s/m] and adaptation gain eta (2,) [-] a run uses: the
+    file's, or, when it gives a ``reference_stiffness``, fitted to the run's ground per axis.
 
-    On an axis whose ground vanishes at some time (its least stiffness 0 or less: the paper's
-    own k_ey = 1000 (1 + sin) N/m) only up: there nothing holds the tip while the ground is gone
-    but M, and a lighter one runs away faster (measured on paper-levelling: scaled down on a
-    ground 2-3x softer it reaches the bucket's end stop at 9.2-9.5 s, fixed it completes).
+    * With a ``reference_damping`` too, on an axis whose ground keeps some stiffness: M, B and
+      eta for which the adaptive loop on the run's mean ground has the roots it has on the
+      reference ground (:func:`excavsim.control.impedance.matched_to_ground`). On a ground with
+      the reference's B_e / K_e that is M and B scaled by the stiffness's ratio, eta kept
+      (computed so, bit for bit: :func:`excavsim.control.impedance.ground_scaled`). On a
+      ground stiffened with its damping kept eta falls: fixed, the loop loses the damping
+      eta B_e / delta gave it (measured: paper-levelling-wellposed with K_e x 3, M and B x 3,
+      y RMS 394 % of F_d).
+    * Where no M, B, eta keep the roots (a ground softened with its damping kept), or without
+      ``reference_damping``: M and B scaled by the larger of the mean stiffness's and the mean
+      damping's ratios to the reference, eta kept. By the stiffness alone such a ground would
+      raise the loop's high-frequency gain B_e / M (measured: K_e / 3 with B_e kept on
+      realistic-levelling, x RMS 1330 %; paper-levelling-wellposed leaves the valid range).
+    * On an axis whose ground vanishes at some time (its least stiffness 0 or less: the paper's
+      own k_ey = 1000 (1 + sin) N/m) the ratio rule, only up: there nothing holds the tip while
+      the ground is gone but M, and a lighter one runs away faster (measured on
+      paper-levelling: scaled down on a ground 2-3x softer it reaches the bucket's end stop at
+      9.2-9.5 s, fixed it completes).
+
     Measured elsewhere (docs/parts/controllers.md): with fixed M, B a ground 3x stiffer stops
     the paper architecture's run (relief pressure) and a ground 30x softer leaves its force far
-    from F_d (x RMS 52 %), scaled both track."""
-    from excavsim.control.impedance import ground_scaled
+    from F_d (x RMS 52 %); fitted, both track."""
+    from excavsim.control.impedance import ground_scaled, matched_to_ground
 
     imp = scenario.controller.impedance
     mass, damping = np.asarray(imp.mass, dtype=float), np.asarray(imp.damping, dtype=float)
+    eta = np.full(2, float(imp.adaptation_gain))
     if imp.reference_stiffness is None or not scenario.environment.enabled:
-        return mass, damping
+        return mass, damping, eta
     ref = np.asarray(imp.reference_stiffness, dtype=float)
-    factor = np.array([mean_stiffness(scenario, axis) for axis in (0, 1)]) / ref
-    if imp.reference_damping is not None:
-        ground_damping = np.array([mean_damping(scenario, axis) for axis in (0, 1)])
-        factor = np.maximum(factor, ground_damping / np.asarray(imp.reference_damping, float))
+    stiffness = np.array([mean_stiffness(scenario, axis) for axis in (0, 1)])
+    factor = stiffness / ref
     vanishing = np.array([least_stiffness(scenario, axis) <= 0.0 for axis in (0, 1)])
+    matched: list[tuple[float, float, float] | None] = [None, None]
+    if imp.reference_damping is not None:
+        ref_damping = np.asarray(imp.reference_damping, dtype=float)
+        ground_damping = np.array([mean_damping(scenario, axis) for axis in (0, 1)])
+        factor = np.maximum(factor, ground_damping / ref_damping)
+        for axis in (0, 1):
+            same_ratio = ground_damping[axis] * ref[axis] == ref_damping[axis] * stiffness[axis]
+            if not (vanishing[axis] or same_ratio):
+                matched[axis] = matched_to_ground(
+                    mass[axis],
+                    damping[axis],
+                    eta[axis],
+                    scenario.timing.control_period,
+                    ref[axis],
+                    ref_damping[axis],
+                    stiffness[axis],
+                    ground_damping[axis],
+                )
     factor = np.where(vanishing, np.maximum(factor, 1.0), factor)
-    return ground_scaled(mass, damping, ref, ref * factor)
+    mass_out, damping_out = ground_scaled(mass, damping, ref, ref * factor)
+    for axis, found in enumerate(matched):
+        if found is not None:
+            mass_out[axis], damping_out[axis], eta[axis] = found
+    return mass_out, damping_out, eta
 
 
 def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
@@ -241,7 +271,7 @@ def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
     times = np.linspace(path.t0, path.t1, 3)
     points = np.asarray(path.position(times), dtype=float).reshape(-1, 2)
     poses = kinematics.inverse_batch(m, points, scenario.path.orientation)
-    mass, damping = impedance_for_ground(scenario)
+    mass, damping, eta = impedance_for_ground(scenario)
     plants = []
     for pose in poses:
         ws = servo_bandwidth(m, ctrl.servo.proportional_gain, pose)
@@ -252,7 +282,7 @@ def plants_for(scenario, axis: int) -> list[ForceLoopPlant]:
                     damping=float(damping[axis]),
                     stiffness=float(ke),
                     env_damping=float(be),
-                    adaptation_gain=float(ctrl.impedance.adaptation_gain),
+                    adaptation_gain=float(eta[axis]),
                     period=scenario.timing.control_period,
                     servo_bandwidth=ws,
                     sensor_cutoff=float(scenario.force_sensor.cutoff),

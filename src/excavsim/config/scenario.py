@@ -305,8 +305,9 @@ class ImpedanceSpec:
     ``mass`` (2,) M [kg], ``damping`` (2,) B [N s/m], ``adaptation_gain`` eta [-] (per tick),
     as the file gives them. ``reference_stiffness`` (2,) [N/m] or None: the mean ground stiffness
     M and B are given for; when set, a run on another ground scales them per axis by its mean
-    stiffness over this, and by its mean damping over ``reference_damping`` (2,) [N s/m] when that
-    is larger (:func:`excavsim.analysis.force_loop.impedance_for_ground`).
+    stiffness over this; with ``reference_damping`` (2,) [N s/m] too, M, B and eta are fitted to
+    keep the force loop's roots on the run's mean ground, or, where no fit exists, M and B scaled
+    by the larger of both ratios (:func:`excavsim.analysis.force_loop.impedance_for_ground`).
     """
 
     mass: np.ndarray
@@ -827,9 +828,10 @@ SCHEMA: tuple[KeySpec, ...] = (
         "controller.impedance.reference_damping",
         "damping",
         _P,
-        "the mean ground damping M and B are given for (with reference_stiffness): M and B "
-        "scale by the larger of the stiffness' and the damping's ratio, so that a ground "
-        "softened with its damping kept does not raise the loop's gain B_e/M. Left out: the "
+        "the mean ground damping M and B are given for (with reference_stiffness): on another "
+        "ground M, B and η are fitted so that the force loop keeps its roots, or, where no fit "
+        "exists (a ground softened with its damping kept), M and B scale by the larger of the "
+        "stiffness' and the damping's ratio (docs/parts/controllers.md). Left out: the "
         "stiffness' ratio alone",
         shape=(2,),
         elements=_XY,

@@ -252,3 +252,43 @@ def ground_scaled(mass, damping, reference_stiffness, stiffness) -> tuple[np.nda
     """
     factor = np.asarray(stiffness, dtype=float) / np.asarray(reference_stiffness, dtype=float)
     return np.asarray(mass, dtype=float) * factor, np.asarray(damping, dtype=float) * factor
+
+
+def matched_to_ground(
+    mass: float,
+    damping: float,
+    adaptation_gain: float,
+    period: float,
+    reference_stiffness: float,
+    reference_damping: float,
+    stiffness: float,
+    environment_damping: float,
+) -> tuple[float, float, float] | None:
+    """M, B, eta that give the adaptive loop on a ground (K_e, B_e) the roots it has with
+    (``mass``, ``damping``, ``adaptation_gain``) on the reference ground; None where no positive
+    M, B, eta does.
+
+    The monic :func:`ideal_tracking_polynomial` s^3 + c2 s^2 + c1 s + c0 of the reference is
+    kept: c0 = rate K_e / M and c1 = (K_e + rate B_e) / M give M = K_e / (c1 - c0 B_e / K_e) and
+    rate = eta / delta = c0 M / K_e, and c2 = (B + B_e) / M gives B = c2 M - B_e. That needs
+    B_e / K_e < c1 / c0 and c2 M > B_e: a ground much more damped, relative to its stiffness,
+    than the reference (one softened with its damping kept) has no such M, B, eta. On a ground
+    with the reference's B_e / K_e it is :func:`ground_scaled` with eta kept; on one stiffened
+    with its damping kept it lowers eta, whose rate times B_e is most of the reference's c1
+    (the paper's eta = 0.2, B_e = 100 N s/m: 5000 of c1 M = 6000 N/m): fixed, the loop loses
+    its damping.
+    """
+    ref = ideal_tracking_polynomial(
+        mass, damping, adaptation_gain, period, reference_stiffness, reference_damping
+    )
+    c2, c1, c0 = ref[1] / ref[0], ref[2] / ref[0], ref[3] / ref[0]
+    if not (stiffness > 0.0 and environment_damping >= 0.0):
+        return None
+    room = c1 - c0 * environment_damping / stiffness
+    if not room > 0.0:
+        return None
+    new_mass = stiffness / room
+    new_damping = c2 * new_mass - environment_damping
+    if not new_damping > 0.0:
+        return None
+    return float(new_mass), float(new_damping), float(c0 * new_mass / stiffness * period)

@@ -136,7 +136,6 @@ def _build(scenario) -> Setup:
         pressure_feedback_gain=sv.pressure_feedback_gain,
         pressure_feedback_cutoff=sv.pressure_feedback_cutoff,
     )
-    imp = ctrl.impedance
     d_q0 = dynamics.mass_matrix(m, q0)
     model_tde = tde.TimeDelayParams(
         tde.scaled_diagonal_estimate(d_q0, ctrl.reference_model.inertia_estimate_scale), delta
@@ -156,9 +155,7 @@ def _build(scenario) -> Setup:
         architecture=architecture,
         period=delta,
         plant_step=timing.plant_step,
-        impedance=impedance.ImpedanceParams(
-            *force_loop.impedance_for_ground(scenario), imp.adaptation_gain, delta
-        ),
+        impedance=impedance.ImpedanceParams(*force_loop.impedance_for_ground(scenario), delta),
         desired_force=np.asarray(scenario.desired_force, dtype=float),
         servo=servo_params,
         contour_weights=np.asarray(
