@@ -223,3 +223,52 @@ def test_a_sweep_over_a_servo_gain_runs_its_values():
     gains = [plan.variant(i).controller.servo for i in range(2)]
     assert [g.proportional_gain[0] for g in gains] == [100.0, 120.0]
     assert all(g.design is ServoDesignMode.NONE for g in gains)
+
+
+def test_a_studys_variants_run_the_files_gains_unless_the_design_is_an_axis():
+    """A sweep (or sensitivity study, or randomised environment) measures the scenario's
+    controller as given: its variants have design "none", even on another path; with the design
+    as an axis of its own they keep it."""
+    from excavsim.study.variation import make_plan, parse_grid
+
+    base = excavsim.load_scenario("realistic-levelling")
+    plan = make_plan(base, vary=[parse_grid("path.points[0][1]=-0.5", "--vary")])
+    assert plan.variant(0).controller.servo.design is ServoDesignMode.NONE
+    plan = make_plan(
+        base,
+        vary=[
+            parse_grid("path.points[1][1]=-0.5", "--vary"),
+            parse_grid("controller.servo.design=pi-and-pressure-feedback", "--vary"),
+        ],
+    )
+    assert plan.variant(0).controller.servo.design is ServoDesignMode.PI_AND_PRESSURE_FEEDBACK
+    # one run's --set is designed for
+    assert with_settings(base, OUTWARD).controller.servo.design is not ServoDesignMode.NONE
+
+
+def test_a_sweep_designs_for_its_variants_when_its_set_asks(capsys, tmp_path):
+    """`excavsim sweep ... --set controller.servo.design=...` keeps the design for every variant
+    (the outward line then passes); without it the variants run the file's gains."""
+    import pyarrow.parquet as pq
+
+    common = [
+        "sweep",
+        "realistic-levelling",
+        "--vary",
+        "path.points[1][0]=6.5",
+        *(f"--set={s}" for s in OUTWARD[:1]),
+        "--workers",
+        "1",
+        "--no-report",
+    ]
+    rows = {}
+    for label, extra in (("file", []), ("designed", ["--set=controller.servo.design=pi"])):
+        out = tmp_path / label / "t.parquet"
+        code, _, err = invoke(capsys, *common, *extra, "--out", str(out))
+        assert code in (0, None), err
+        rows[label] = pq.read_table(out).to_pylist()[0]
+    key = "force.machine.scoring.rms_error_N[0]"
+    assert rows["designed"][key] < 0.5 * rows["file"][key], (
+        rows["designed"][key],
+        rows["file"][key],
+    )

@@ -690,6 +690,7 @@ def sweep(
     try:
         with _bad_input():
             sc = with_settings(load_scenario(scenario), settings or [])
+        _study_design_note(sc, settings, [*(vary or []), *(random_ or [])])
         target = out if out is not None else Path("out") / f"{sc.name}-sweep" / "results.parquet"
         with_report = _report_wanted(report)
         bar, progress = _runs_progress(state, f"sweeping {sc.name}")
@@ -713,6 +714,7 @@ def sweep(
                     report=with_report,
                     design=design,
                     figure_format=figure_format.value,
+                    servo_design=_sets_servo_design(settings),
                 )
     except BadInput as exc:
         raise _fail(exc) from None
@@ -835,6 +837,7 @@ def sensitivity(
     try:
         with _bad_input():
             sc = with_settings(load_scenario(scenario), settings or [])
+        _study_design_note(sc, settings, vary)
         folder = out if out is not None else Path("out") / f"{sc.name}-sensitivity"
         _check_out_dir(folder)
         bar, progress = _runs_progress(state, f"sampling {sc.name}")
@@ -855,6 +858,7 @@ def sensitivity(
                     resume=resume,
                     progress=progress,
                     chunk_size=chunk_size,
+                    servo_design=_sets_servo_design(settings),
                 )
     except BadInput as exc:
         raise _fail(exc) from None
@@ -966,6 +970,32 @@ def show_machine(name: Annotated[str, typer.Argument(help="A built-in machine na
 
 #: Poses the run's margin check looks at (ends included): cheap, and the margins change slowly.
 RUN_CHECK_POSES = 5
+
+
+def _study_design_note(sc, settings, specs) -> None:
+    """One ``note:`` line when a study varies what a set-up servo design reads (the path, the
+    machine, the control period) of a scenario that designs its servos, and runs the file's
+    gains instead (study.variation.make_plan)."""
+    from excavsim.config.scenario import ServoDesignMode
+
+    if sc.controller.servo.design is ServoDesignMode.NONE or _sets_servo_design(settings):
+        return
+    keys = [str(spec).split("=", 1)[0].strip() for spec in specs or []]
+    if any(
+        k.startswith(("path.", "machine.", "stroke_step.", "timing.control_period")) for k in keys
+    ):
+        sys.stderr.write(
+            "excavsim: note: the variants run the file's servo gains, not ones designed for each "
+            "variant's path or machine (--set controller.servo.design="
+            f"{sc.controller.servo.design.value} designs each, seconds per design: "
+            "docs/parts/controllers.md)\n"
+        )
+
+
+def _sets_servo_design(settings) -> bool:
+    """True when a study's ``--set`` asks for ``controller.servo.design``: its variants are then
+    designed for (a study otherwise runs the file's servo gains, study.variation.make_plan)."""
+    return any(s.split("=", 1)[0].strip() == "controller.servo.design" for s in settings or [])
 
 
 def _as_run(sc):

@@ -345,6 +345,7 @@ def sweep(
     figure_format: str = "png",
     report: bool = False,
     design: str | None = None,
+    servo_design: bool = False,
 ) -> pa.Table:
     """Run every variant of ``scenario`` a grid or random samples ask for; one row per run.
 
@@ -359,6 +360,10 @@ def sweep(
         ``"lhs"``, ``"sobol"`` (``samples`` a power of 2), ``"halton"``, or ``"saltelli"``
         (``samples`` N base samples, N (D + 2) runs: :func:`excavsim.study.sensitivity.sensitivity`);
         :mod:`excavsim.study.designs`. Recorded in the manifest: a resume must give the same.
+    servo_design : keep ``scenario``'s ``[controller.servo] design`` for every variant (each
+        designed for its own path and machine at set-up, seconds per distinct design); False
+        (default): the variants run the file's servo gains, unless ``controller.servo.design``
+        is an axis (:func:`excavsim.study.variation.make_plan`)
     workers : local worker processes (default: every core, or this process when the estimated
         serial time is below :data:`IN_PROCESS_BELOW_S`); 1 runs in this process
     client : a ``dask.distributed.Client`` or a scheduler address: run the chunks there instead
@@ -392,7 +397,13 @@ def sweep(
         raise SystemExit(1)  # quietly: the parent reports the dead worker on one line
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     plan = make_plan(
-        base, parse_axes(vary, "grid"), parse_axes(random, "random"), samples, seed, design
+        base,
+        parse_axes(vary, "grid"),
+        parse_axes(random, "random"),
+        samples,
+        seed,
+        design,
+        servo_design=servo_design,
     )
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1

@@ -430,6 +430,7 @@ def sensitivity(
     conf_level: float = CONF_LEVEL,
     resamples: int = RESAMPLES,
     figure: bool = True,
+    servo_design: bool = False,
 ) -> Sensitivity:
     """The Sobol' indices of ``metric`` for the inputs ``vary`` of ``scenario`` (see the module
     docstring).
@@ -449,6 +450,8 @@ def sensitivity(
         their confidence bars); None: nothing is written
     conf_level, resamples : the bootstrap confidence intervals
     figure : draw the figures
+    servo_design : keep the scenario's ``[controller.servo] design`` for the samples (as
+        :func:`excavsim.study.batch.sweep`; False: the file's servo gains)
 
     Raises :class:`SweepError` or :class:`ScenarioError` (one line) before any run for bad input,
     an unknown metric included; :class:`IncompleteRunsError` after the runs when one has no value
@@ -459,7 +462,9 @@ def sensitivity(
     base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     axes = parse_inputs(vary)
     # the KEYs, N and the seed checked before the nominal run
-    make_plan(base, random=axes, samples=samples, seed=seed, design=Design.SALTELLI)
+    make_plan(
+        base, random=axes, samples=samples, seed=seed, design=Design.SALTELLI, servo_design=True
+    )
     check_metric(base, metric)
     paths = output_paths(out) if out is not None else None
     table = sweep(
@@ -475,6 +480,7 @@ def sensitivity(
         progress=progress,
         chunk_size=chunk_size,
         figure=figure,
+        servo_design=servo_design,
     )
     indices = table_indices(table, metric, conf_level, resamples)
     written: tuple[Path, ...] = ()

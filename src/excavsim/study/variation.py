@@ -572,11 +572,19 @@ def make_plan(
     samples: int | None = None,
     seed: int | None = None,
     design: str | Design | None = None,
+    servo_design: bool = False,
 ) -> Plan:
     """Resolve the axes against ``scenario`` and list every run; :class:`SweepError` if unusable.
 
     ``design`` (random axes only): ``"random"`` (the default), ``"lhs"``, ``"sobol"``,
     ``"halton"`` or ``"saltelli"`` (:mod:`excavsim.study.designs`).
+
+    ``servo_design``: keep the scenario's ``[controller.servo] design`` for the variants (one
+    run's ``--set`` does: it is designed for). False (a study): the variants run the file's servo
+    gains, ``design = "none"``, unless an axis is ``controller.servo.design`` itself: a study
+    measures the scenario's controller as given, and a design per variant would cost seconds
+    each. Either way an axis on a servo value the design writes turns it off (the value varied
+    is the value run).
     """
     vary, random = tuple(vary), tuple(random)
     chosen = parse_design(design)
@@ -642,10 +650,10 @@ def make_plan(
                 probe = probe.with_value(target.base_key, getattr(probe.scoring, target.path[1]))
     varied = {t.base_key for t in targets}
     if (
-        varied & set(DESIGNED_SERVO_KEYS)
+        (varied & set(DESIGNED_SERVO_KEYS) or not servo_design)
         and "controller.servo.design" not in varied
         and probe.controller.servo.design is not ServoDesignMode.NONE
-    ):  # a servo value varied is the value run: not designed over at set-up
+    ):  # the file's gains, or the servo value varied, are the ones run: no design over them
         probe = probe.with_value("controller.servo.design", ServoDesignMode.NONE.value)
     template = parse_toml(probe.source)
     axes = tuple(converted)  # numbers with a unit now in the file's
@@ -721,7 +729,7 @@ def with_settings(scenario: Scenario, settings: Sequence[str], option: str = "--
         axes.append(axis)
     if not axes:
         return scenario
-    plan = make_plan(scenario, vary=axes)
+    plan = make_plan(scenario, vary=axes, servo_design=True)
     origin = f"{scenario.name} with {option} {' '.join(a.spec for a in axes)}"
     return plan.variants.build(plan.values[0], 0, origin)
 
