@@ -272,3 +272,14 @@ def test_a_sweep_designs_for_its_variants_when_its_set_asks(capsys, tmp_path):
         rows["designed"][key],
         rows["file"][key],
     )
+
+
+def test_margins_report_the_servos_a_run_uses(capsys, tmp_path):
+    """`excavsim margins` of a file that designs its servos, on another line: the designed gains
+    (the arm's K_i 716.1 on the outward line), not the file's 367."""
+    sc = with_settings(excavsim.load_scenario("realistic-levelling"), OUTWARD)
+    path = tmp_path / "away.toml"
+    path.write_text(sc.source, encoding="utf-8")
+    code, out, err = invoke(capsys, "margins", str(path), "-o", str(tmp_path / "m"), "--poses", "5")
+    assert code in (0, None), err
+    assert "716.1" in out and "367" not in out

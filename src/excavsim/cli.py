@@ -1214,8 +1214,8 @@ def margins(
             _check_out_dir(out_dir)
             if poses < 2:
                 raise BadInput(f"--poses {poses}: must be at least 2")
-            try:
-                found = servo_margins(sc, n_poses=poses)
+            try:  # the servos a run uses: designed for the path where the scenario asks
+                found = servo_margins(_as_run(sc), n_poses=poses)
             except ValueError as exc:
                 raise BadInput(f"scenario {sc.name!r}: {exc}") from None
         with _writing(out_dir):
