@@ -25,25 +25,58 @@ import numpy as np
 from excavsim.control.contour import polyline_contour_error
 
 
-def _windowed(t, signal, window):
-    t = np.asarray(t, dtype=float)
-    x = np.asarray(signal, dtype=float)
-    if t.ndim != 1 or x.shape[0] != t.shape[0]:
-        raise ValueError(f"signal of shape {x.shape} does not match time of shape {t.shape}")
-    if np.any(np.diff(t) <= 0.0):
-        raise ValueError("time must be strictly increasing")
-    if window is not None:
-        keep = (t >= window[0]) & (t <= window[1])
-        if not np.any(keep):
-            raise ValueError(f"no samples in the window [{window[0]}, {window[1]}] s")
-        t, x = t[keep], x[keep]
-    return t, x
+class Window:
+    """The samples of a time array ``t`` that fall in ``window`` (t_start, t_end) [s] (None: all
+    of them), found and checked once: the time means and RMS of any number of signals sampled at
+    ``t`` over it. What :func:`rms`, :func:`mean` and the other figures here compute for one
+    signal; every ``window`` argument of this module also takes a Window made for the same ``t``,
+    so the figures of one run find their window once (analysis.scoring).
+
+    Raises ``ValueError`` for a ``t`` that is not one-dimensional and strictly increasing, and for
+    a window with no samples."""
+
+    def __init__(self, t, window=None):
+        t = np.asarray(t, dtype=float)
+        self.size = t.shape[0] if t.ndim == 1 else -1  # of the signals it takes
+        self.shape = t.shape
+        if t.ndim == 1 and np.any(np.diff(t) <= 0.0):
+            raise ValueError("time must be strictly increasing")
+        self.keep = None  # all samples
+        if window is not None and t.ndim == 1:
+            keep = (t >= window[0]) & (t <= window[1])
+            if not np.any(keep):
+                raise ValueError(f"no samples in the window [{window[0]}, {window[1]}] s")
+            t, self.keep = t[keep], keep
+        self.t = t  # the samples' times
+        self.dt = np.diff(t)
+
+    def samples(self, signal) -> np.ndarray:
+        """The samples of ``signal`` ((N,) or (N, k), sampled at ``t``) in the window."""
+        x = np.asarray(signal, dtype=float)
+        if self.size < 0 or x.ndim == 0 or x.shape[0] != self.size:
+            raise ValueError(f"signal of shape {x.shape} does not match time of shape {self.shape}")
+        return x if self.keep is None else x[self.keep]
+
+    def mean(self, signal):
+        """Time mean (1/T) integral e dt of ``signal`` over the window; float or (k,)."""
+        return _time_mean(self.t, self.samples(signal), self.dt)
+
+    def rms(self, signal):
+        """Time RMS sqrt((1/T) integral e^2 dt) of ``signal`` over the window; float or (k,)."""
+        x = self.samples(signal)
+        return np.sqrt(_time_mean(self.t, x * x, self.dt))
 
 
-def _time_mean(t, x):
+def _window(t, window) -> Window:
+    """``window`` as a :class:`Window` of ``t`` (one made already is taken as it is)."""
+    return window if isinstance(window, Window) else Window(t, window)
+
+
+def _time_mean(t, x, dt=None):
+    """The trapezoidal time mean of ``x`` sampled at ``t`` (``dt``: ``np.diff(t)``, if known)."""
     if t.shape[0] == 1:
         return x[0]
-    dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
+    dt = (np.diff(t) if dt is None else dt).reshape((-1,) + (1,) * (x.ndim - 1))
     return np.sum(0.5 * (x[1:] + x[:-1]) * dt, axis=0) / (t[-1] - t[0])  # trapezoidal rule
 
 
@@ -54,20 +87,18 @@ def rms(t, signal, window=None):
     ----------
     t : (N,) time [s]
     signal : (N,) or (N, k) e [any unit]
-    window : (t_start, t_end) [s] or None
+    window : (t_start, t_end) [s], None or a :class:`Window` of ``t``
 
     Returns
     -------
     float or (k,) RMS, in the unit of ``signal``
     """
-    t, x = _windowed(t, signal, window)
-    return np.sqrt(_time_mean(t, x * x))
+    return _window(t, window).rms(signal)
 
 
 def mean(t, signal, window=None):
     """Time mean (1/T) integral e dt of ``signal`` over ``window``; float or (k,)."""
-    t, x = _windowed(t, signal, window)
-    return _time_mean(t, x)
+    return _window(t, window).mean(signal)
 
 
 def running_rms(t, signal):
@@ -75,7 +106,8 @@ def running_rms(t, signal):
 
     At the first sample (t = 0) it is |e(0)|.
     """
-    t, x = _windowed(t, signal, None)
+    w = Window(t)
+    t, x = w.t, w.samples(signal)
     sq = x * x
     dt = np.diff(t).reshape((-1,) + (1,) * (x.ndim - 1))
     integral = np.concatenate(
@@ -96,7 +128,7 @@ def contour_error_rms(t, positions, vertices, window=None) -> float:
     t : (N,) time [s]
     positions : (N, 2) tip positions X [m]
     vertices : (M, 2) path vertices in the travel direction (M = 2 for a line) [m]
-    window : (t_start, t_end) [s] or None
+    window : (t_start, t_end) [s], None or a :class:`Window` of ``t``
     """
     eps = polyline_contour_error(np.asarray(positions, dtype=float), vertices).error
     return float(rms(t, eps, window))
@@ -116,11 +148,12 @@ def tracking_error_rms(t, reference, actual, window=None) -> TrackingErrorRMS:
     ----------
     t : (N,) time [s]
     reference, actual : (N, k) X_r and X [m]
-    window : (t_start, t_end) [s] or None
+    window : (t_start, t_end) [s], None or a :class:`Window` of ``t``
     """
     e = np.asarray(reference, dtype=float) - np.asarray(actual, dtype=float)
-    per_axis = np.atleast_1d(rms(t, e, window))
-    norm = float(rms(t, np.linalg.norm(e.reshape(e.shape[0], -1), axis=1), window))
+    w = _window(t, window)
+    per_axis = np.atleast_1d(w.rms(e))
+    norm = float(w.rms(np.linalg.norm(e.reshape(e.shape[0], -1), axis=1)))
     return TrackingErrorRMS(per_axis, norm)
 
 
@@ -139,10 +172,11 @@ def force_error_stats(t, force, desired_force, window=None) -> ForceErrorStats:
     t : (N,) time [s]
     force : (N,) or (N, k) measured contact force F_e [N]
     desired_force : scalar, (k,) or like ``force``: F_d [N]
-    window : (t_start, t_end) [s] or None
+    window : (t_start, t_end) [s], None or a :class:`Window` of ``t``
     """
     err = np.asarray(force, dtype=float) - np.asarray(desired_force, dtype=float)
-    return ForceErrorStats(mean(t, err, window), rms(t, err, window))
+    w = _window(t, window)
+    return ForceErrorStats(w.mean(err), w.rms(err))
 
 
 def stroke_error_rms(t, stroke_reference, stroke, window=None):
@@ -168,7 +202,8 @@ def settling_time(t, response, final_value, step_size, band=0.02, step_time=0.0)
     settling time [s] from ``step_time``; 0 if the response never leaves the band after the step,
     ``inf`` if it is outside the band at the last sample.
     """
-    t, y = _windowed(t, response, None)
+    w = Window(t)
+    t, y = w.t, w.samples(response)
     if y.ndim != 1:
         raise ValueError("settling_time: response must be (N,)")
     keep = t >= step_time
@@ -234,8 +269,8 @@ def step_response_metrics(
     )
 
 
-def fraction_at_floor(t, pressure, floor, tolerance):
-    """Time fraction [-] of the record a chamber pressure spends at its floor, p <= floor + tolerance.
+def fraction_at_floor(t, pressure, floor, tolerance, window=None):
+    """Time fraction [-] a chamber pressure spends at its floor, p <= floor + tolerance.
 
     Parameters
     ----------
@@ -244,11 +279,12 @@ def fraction_at_floor(t, pressure, floor, tolerance):
     floor : p_min [Pa], the model's chamber-pressure floor
     tolerance : [Pa] above the floor that still counts as at it (the integrator leaves a floored
         pressure a little below or at p_min, docs/parts/hydraulics_environment.md)
+    window : (t_start, t_end) [s], None (the whole record) or a :class:`Window` of ``t``
 
     Returns
     -------
     float or (k,) in [0, 1]; a time average of the indicator (trapezoidal rule, as every average
     here); 0 for a record of one sample above the floor.
     """
-    t, p = _windowed(t, pressure, None)
-    return _time_mean(t, (p <= floor + tolerance).astype(float))
+    w = _window(t, window)
+    return _time_mean(w.t, (w.samples(pressure) <= floor + tolerance).astype(float), w.dt)

@@ -114,14 +114,18 @@ def covers(result: Result, window) -> bool:
     return float(t[-1]) >= window[1] - 1.5 * float(t[1] - t[0])
 
 
-def _force_block(t, force, desired, window) -> dict | None:
-    if window is None or not np.all(np.isfinite(force[(t >= window[0]) & (t <= window[1])])):
+def _force_block(t, force, desired, window, found: metrics.Window | None = None) -> dict | None:
+    """The force block of ``window`` (None: none); ``found``, its samples found already."""
+    if window is None:
         return None
-    stats = metrics.force_error_stats(t, force, desired, window)
+    found = found or metrics.Window(t, window)
+    if not np.all(np.isfinite(found.samples(force))):
+        return None
+    stats = metrics.force_error_stats(t, force, desired, found)
     mean_err = np.atleast_1d(stats.mean).astype(float)
     rms_err = np.atleast_1d(stats.rms).astype(float)
     per_axis = force_axis_verdicts(mean_err, rms_err, desired[0])
-    inside = (t >= window[0]) & (t <= window[1])
+    inside = found.keep
     return {
         "window_s": list(window),
         "mean_error_N": mean_err.tolist(),
@@ -191,7 +195,8 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
     if tw is not None:
         ref = np.column_stack([result["ref_x"], result["ref_y"]])
         tip = np.column_stack([result["tip_x"], result["tip_y"]])
-        track = metrics.tracking_error_rms(t, ref, tip, tw)
+        tracking = metrics.Window(t, tw)  # its samples found once for every figure below
+        track = metrics.tracking_error_rms(t, ref, tip, tracking)
         e = ref - tip
         chord = ref[-1] - ref[0]
         if np.hypot(*chord) > 0.0:
@@ -200,13 +205,13 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
             tangent = np.array([1.0, 0.0])
         normal = np.array([-tangent[1], tangent[0]])
         out["tracking_window_s"] = list(tw)
-        out["contour_error_rms_mm"] = float(metrics.rms(t, result["contour_error"], tw)) * _MM
+        out["contour_error_rms_mm"] = float(tracking.rms(result["contour_error"])) * _MM
         servo = result["servo_contour_error"]
-        out["servo_contour_error_rms_mm"] = float(metrics.rms(t, servo, tw)) * _MM
+        out["servo_contour_error_rms_mm"] = float(tracking.rms(servo)) * _MM
         # The command's own distance to the path, n.(P0 - X_c) = eps - n.(X_c - X) (exact on a
         # line): what the force loop asks for (its penetration F_d/K_e), not a servo error.
         command = result["contour_error"] - servo
-        out["command_contour_error_rms_mm"] = float(metrics.rms(t, command, tw)) * _MM
+        out["command_contour_error_rms_mm"] = float(tracking.rms(command)) * _MM
         keep = (t >= tw[0]) & (t <= tw[1])
         eps = np.where(keep, np.abs(result["contour_error"]), -np.inf)
         k = int(np.argmax(eps))
@@ -216,12 +221,12 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
             "x": float(track.per_axis[0]) * _MM,
             "y": float(track.per_axis[1]) * _MM,
             "norm": track.norm * _MM,
-            "along_path": float(metrics.rms(t, e @ tangent, tw)) * _MM,
-            "across_path": float(metrics.rms(t, e @ normal, tw)) * _MM,
+            "along_path": float(tracking.rms(e @ tangent)) * _MM,
+            "across_path": float(tracking.rms(e @ normal)) * _MM,
         }
         strokes = np.column_stack([result[f"stroke_{j}"] for j in JOINTS])
         stroke_refs = np.column_stack([result[f"stroke_ref_{j}"] for j in JOINTS])
-        stroke_rms = metrics.stroke_error_rms(t, stroke_refs, strokes, tw)
+        stroke_rms = metrics.stroke_error_rms(t, stroke_refs, strokes, tracking)
         out["stroke_error_rms_mm"] = {
             j: float(v) * _MM for j, v in zip(JOINTS, stroke_rms, strict=True)
         }
@@ -231,10 +236,11 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
     if arch == "paper":
         forces["model"] = np.column_stack([result["model_force_x"], result["model_force_y"]])
     out["force"] = {}
+    scored = {"scoring": _clip(windows.force, t), "after_motion": _clip(windows.after_motion, t)}
+    found = {k: metrics.Window(t, w) for k, w in scored.items() if w is not None}
     for name, force in forces.items():
         out["force"][name] = {
-            "scoring": _force_block(t, force, desired, _clip(windows.force, t)),
-            "after_motion": _force_block(t, force, desired, _clip(windows.after_motion, t)),
+            k: _force_block(t, force, desired, w, found.get(k)) for k, w in scored.items()
         }
     out["judged_force"] = "model" if arch == "paper" else "machine"
     fw = _clip(windows.force, t)
@@ -242,9 +248,9 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
         # the force sensor's (or the pressure estimate's) own error against the true force
         sensed = np.column_stack([result["sensed_force_x"], result["sensed_force_y"]])
         machine = forces["machine"]
-        keep = (t >= fw[0]) & (t <= fw[1])
-        if np.all(np.isfinite(sensed[keep])):
-            stats = metrics.force_error_stats(t, sensed, machine, fw)  # sensed - true
+        window = found["scoring"]  # fw's samples
+        if np.all(np.isfinite(window.samples(sensed))):
+            stats = metrics.force_error_stats(t, sensed, machine, window)  # sensed - true
             out["force_sensing_error"] = {
                 "window_s": list(fw),
                 "mean_error_N": np.asarray(stats.mean, dtype=float).tolist(),
@@ -344,10 +350,11 @@ def pressure_floor_metrics(result: Result) -> dict:
     if floor is None or len(result.t) == 0:
         return {}
     t = result.t
+    record = metrics.Window(t)
 
     def share(joint: str, chamber: str) -> float:
         pressure = result[f"p_{chamber}_{joint}"]
-        return 100.0 * float(metrics.fraction_at_floor(t, pressure, floor, FLOOR_TOLERANCE))
+        return 100.0 * float(metrics.fraction_at_floor(t, pressure, floor, FLOOR_TOLERANCE, record))
 
     return {
         "pressure_floor_bar": floor / 1e5,
