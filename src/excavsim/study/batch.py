@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from excavsim.config.scenario import Scenario, ScenarioError, load_scenario
+from excavsim.config.scenario import Integrator, Scenario, ScenarioError, Timing, load_scenario
 from excavsim.study.variation import Plan, SweepError, Variants, make_plan, parse_axes
 
 if TYPE_CHECKING:  # pyarrow is the parent's (tables); a worker process never imports it
@@ -166,6 +166,14 @@ def _worker_start(parent: int) -> None:
             pass
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
+    # the modules of a run, imported now: a pool started early (:func:`_early_pool`) does this
+    # while the parent is still planning, not when the first chunk arrives
+    importlib.import_module("excavsim.analysis.scoring")
+    importlib.import_module("excavsim.sim.simulate")
+
+
+def _started() -> None:
+    """A task that does nothing: one sent per worker makes the pool start them all now."""
 
 
 # ------------------------------------------------------------------------------------ executors
@@ -195,10 +203,13 @@ class _Local:
 
     def __init__(self, n: int):
         ctx = multiprocessing.get_context("spawn")
+        self.n = n
         self.manager = None
         self.pool = cf.ProcessPoolExecutor(
             n, mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),)
         )
+        for _ in range(n):  # a spawning pool starts a worker per task sent: all of them, now
+            self.pool.submit(_started)
 
     def submit(self, fn, *args):
         return self.pool.submit(fn, *args)
@@ -390,10 +401,7 @@ def sweep(
 
     if in_worker_bootstrap():  # a worker importing a script that calls sweep() unguarded
         raise SystemExit(1)  # quietly: the parent reports the dead worker on one line
-    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-    plan = make_plan(
-        base, parse_axes(vary, "grid"), parse_axes(random, "random"), samples, seed, design
-    )
+    grid, randoms = parse_axes(vary, "grid"), parse_axes(random, "random")
     if workers is not None and (
         isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
     ):
@@ -402,6 +410,52 @@ def sweep(
         isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1
     ):
         raise SweepError(f"--chunk-size {chunk_size}: must be a whole number >= 1")
+    early = _early_pool(grid, randoms, samples, workers, client, resume, chunk_size)
+    try:
+        return _planned(
+            scenario, grid, randoms, samples, seed, design, workers, client, out, resume,
+            progress, chunk_size, figure, figure_format, report, early,
+        )  # fmt: skip
+    except BaseException:
+        if early is not None:
+            early.terminate()
+        raise
+    finally:
+        if early is not None:
+            early.close()
+
+
+def _early_pool(grid, randoms, samples, workers, client, resume, chunk_size) -> _Local | None:
+    """The local pool a sweep will run on, started before the scenario is read and the runs
+    planned (its workers import excavsim meanwhile), when that pool is sure to be used: no
+    client, no resume, the default chunks, and at least 4 runs per worker, a number of runs
+    whose estimate (:func:`estimated_seconds`) cannot be below :data:`IN_PROCESS_BELOW_S` when
+    ``workers`` is left to the default. None otherwise: :func:`_run` decides then."""
+    from excavsim.study.main_guard import check_main_guard
+
+    n_workers = workers or default_workers()
+    if client is not None or resume or chunk_size is not None or n_workers < 2:
+        return None
+    if randoms:
+        if isinstance(samples, bool) or not isinstance(samples, int | np.integer):
+            return None  # make_plan words the error
+        runs = int(samples)  # at least: a Saltelli design runs more
+    else:
+        runs = math.prod(len(a.values) for a in grid) if grid else 0
+    if runs < 4 * n_workers or (workers is None and runs * SECONDS_PER_RUN < IN_PROCESS_BELOW_S):
+        return None
+    check_main_guard()  # before any worker starts: each would re-run an unguarded script
+    return _Local(n_workers)
+
+
+def _planned(
+    scenario, grid, randoms, samples, seed, design, workers, client, out, resume, progress,
+    chunk_size, figure, figure_format, report, early,
+) -> pa.Table:  # fmt: skip
+    """:func:`sweep` from reading the scenario on, its axes parsed; ``early`` the pool started
+    before (:func:`_early_pool`) or None."""
+    base = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    plan = make_plan(base, grid, randoms, samples, seed, design)
     if resume and out is None:
         raise SweepError("resume needs out, the results file of the sweep to continue")
     try:
@@ -420,8 +474,12 @@ def sweep(
             raise SweepError(f"report: {exc}") from None
         page = functools.partial(sweep_report, scenario=base)
 
+    run = functools.partial(
+        _connected, plan, manifest, base.timing, client=client, workers=workers,
+        progress=progress, chunk_size=chunk_size, early=early,
+    )  # fmt: skip
     if out is None:
-        return _connected(plan, manifest, None, client, workers, progress, chunk_size, None, None)
+        return run(None, None, None)
     from excavsim.study.lock import output_lock
     from excavsim.study.store import ChunkStore, parts_dir, remove_leftovers
 
@@ -435,27 +493,36 @@ def sweep(
     with output_lock(out):  # the checks below and every write: one sweep at a time on out
         remove_leftovers(out, out, parts_dir(out), figure_file, report_path(out))
         store = ChunkStore(out, manifest, resume)
-        return _connected(
-            plan, manifest, store, client, workers, progress, chunk_size, out, outputs
-        )
+        return run(store, out, outputs)
 
 
-def _connected(plan, manifest, store, client, workers, progress, chunk_size, out, outputs):
+def _connected(
+    plan, manifest, timing, store, out, outputs, *, client, workers, progress, chunk_size, early
+):
     """:func:`_run` with ``client`` connected first when it is an address (closed after);
     ``outputs`` is (where the summary figure goes or None, the report's page builder or None)."""
     own_client = isinstance(client, str)
     if own_client:
         client = connect(client)
     try:
-        return _run(plan, manifest, store, client, workers, progress, chunk_size, out, outputs)
+        return _run(
+            plan, manifest, timing, store, client, workers, progress, chunk_size, out, outputs,
+            early,
+        )  # fmt: skip
     finally:
         if own_client:
             client.close()
 
 
-#: What a run of a sweep costs in this process, per plant step (a 10-s run at h = 0.5 ms, 20 000
-#: steps, took 17-19 ms serial on the 2-core machine: kernel, set-up and metrics together).
-SECONDS_PER_STEP = 1e-6
+#: What a run of a sweep costs in this process beside its ticks [s]: validating the variant, its
+#: set-up, the record and the metrics (measured on the 2-core machine, docs/parts/sweeps.md).
+SECONDS_PER_RUN = 5e-3
+#: What each control period of a run costs [s]: the controller's tick, its share of the record
+#: and the metrics, and the plant over the period with an error-controlled pair (``dp54``,
+#: ``bs32``), which takes about one step a period at the default tolerances (docs/model.md).
+SECONDS_PER_PERIOD = 3e-6
+#: What each plant step of fixed-step RK4 (``integrator = "rk4"``, h = ``plant_step``) adds [s].
+SECONDS_PER_RK4_STEP = 0.8e-6
 #: Below this estimated serial time a sweep with ``workers`` unset runs in this process: starting
 #: worker processes costs ~0.7 s on every core (docs/parts/sweeps.md), which 2 workers win back
 #: only on about 1.5 s of runs and more on a loaded machine (24 10-s runs: 3.1 s in the process,
@@ -463,15 +530,24 @@ SECONDS_PER_STEP = 1e-6
 IN_PROCESS_BELOW_S = 2.0
 
 
-def estimated_seconds(manifest: Mapping, n_runs: int) -> float:
-    """The serial time of ``n_runs`` runs of the sweep: runs x plant steps x SECONDS_PER_STEP."""
-    steps = manifest["duration_s"] / manifest["plant_step_s"]
-    return n_runs * steps * SECONDS_PER_STEP
+def estimated_seconds(timing: Timing, n_runs: int) -> float:
+    """The serial time of ``n_runs`` runs with ``timing`` (a scenario's ``[timing]``): per run
+    :data:`SECONDS_PER_RUN`, plus :data:`SECONDS_PER_PERIOD` per control period, plus
+    :data:`SECONDS_PER_RK4_STEP` per plant step when the integrator is fixed-step RK4. (A pair at
+    a tighter tolerance than the default takes more steps a period than the estimate counts.)"""
+    periods = timing.duration / timing.control_period
+    per_run = SECONDS_PER_RUN + periods * SECONDS_PER_PERIOD
+    if timing.integrator is Integrator.RK4:
+        per_run += periods * timing.substeps * SECONDS_PER_RK4_STEP
+    return n_runs * per_run
 
 
-def _run(plan, manifest, store, client, workers, progress, chunk_size, out, outputs) -> pa.Table:
+def _run(
+    plan, manifest, timing, store, client, workers, progress, chunk_size, out, outputs, early
+) -> pa.Table:
     """Every run not yet in ``store``; the merged table. ``outputs`` is (figure, page): whether
-    to draw the summary figure, and the HTML report's builder (None: no report)."""
+    to draw the summary figure, and the HTML report's builder (None: no report); ``early`` a
+    pool started already (:func:`_early_pool`), used when it is the pool these runs need."""
     figure = bool(outputs and outputs[0])
     units = manifest["units"]
     done_ids = store.finished_ids() if store is not None else set()
@@ -479,17 +555,17 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, outp
     n_workers = workers or default_workers()
     if client is not None:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    elif workers is None and estimated_seconds(manifest, len(todo)) < IN_PROCESS_BELOW_S:
+    elif workers is None and estimated_seconds(timing, len(todo)) < IN_PROCESS_BELOW_S:
         n_workers = 1  # small: faster here than on freshly started workers
     size = chunk_size or max(1, min(_MAX_CHUNK, math.ceil(len(todo) / (4 * n_workers))))
     guided = 0 if chunk_size else n_workers
-    rows: list[dict] = []
+    tables: list[pa.Table] = []  # the chunks without a store, each a table as it comes in
     total = len(plan)
     done = total - len(todo)
     if progress is not None:
         progress(done, total)
     if todo:
-        executor = _executor(client, n_workers, len(todo), size)
+        executor = _executor(client, n_workers, len(todo), size, early)
         if store is not None:
             store.start()
         if out is not None and figure is not None and not isinstance(executor, _Serial):
@@ -522,13 +598,15 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, outp
                     ) from None
                 if store is not None:
                     store.write(chunk)
-                else:
-                    rows.extend(chunk)
+                else:  # a table while the workers run (pyarrow imported then), not at the end
+                    from excavsim.study.store import rows_to_table
+
+                    tables.append(rows_to_table(chunk))
                 done += len(chunk)
                 if progress is not None:
                     progress(done, total)
             executor.release()  # every run is in: the workers exit while the table is merged
-            return _finish(store, rows, manifest, units, out, outputs)
+            return _finish(store, tables, manifest, units, out, outputs)
         except BaseException:  # Ctrl-C, SIGTERM, a full disk: end the workers, keep the chunks
             executor.terminate()
             raise
@@ -536,18 +614,18 @@ def _run(plan, manifest, store, client, workers, progress, chunk_size, out, outp
             for f in futures:
                 f.cancel()
             executor.close()
-    return _finish(store, rows, manifest, units, out, outputs)
+    return _finish(store, tables, manifest, units, out, outputs)
 
 
-def _finish(store, rows, manifest, units, out, outputs) -> pa.Table:
+def _finish(store, tables, manifest, units, out, outputs) -> pa.Table:
     """The merged table, written to ``out``; then its figure and its report when asked for
     (``outputs``: (figure path, page builder)), together: both or neither."""
-    from excavsim.study.store import rows_to_table, with_metadata
+    from excavsim.study.store import concat, rows_to_table, with_metadata
 
     if store is not None:
         table = store.merge(units)
     else:
-        table = with_metadata(rows_to_table(rows), manifest, units)
+        table = with_metadata(concat(tables) if tables else rows_to_table([]), manifest, units)
     figure, page = outputs if outputs else (None, None)
     if out is not None and (figure is not None or page is not None):
         from excavsim.files.atomic import write_all_atomic
@@ -574,15 +652,24 @@ def _finish(store, rows, manifest, units, out, outputs) -> pa.Table:
     return table
 
 
-def _executor(client, n_workers: int, n_runs: int, size: int):
+def _executor(client, n_workers: int, n_runs: int, size: int, early: _Local | None = None):
+    """Where the chunks run; ``early``, a pool started before planning, when it has the workers
+    wanted (else it is ended here: its workers have run nothing)."""
+    wanted = 0 if client is not None or n_workers == 1 or n_runs <= size else n_workers
+    wanted = min(wanted, math.ceil(n_runs / size))
+    if early is not None and early.n == wanted:
+        return early
+    if early is not None:
+        early.terminate()
+        early.close()
     if client is not None:
         return _Dask(client)
-    if n_workers == 1 or n_runs <= size:
+    if not wanted:
         return _Serial()
     from excavsim.study.main_guard import check_main_guard
 
     check_main_guard()  # before any worker starts: each would re-run an unguarded script
-    return _Local(min(n_workers, math.ceil(n_runs / size)))
+    return _Local(wanted)
 
 
 def _runs(plan: Plan, ids: Sequence[int]) -> list[tuple[int, tuple]]:
