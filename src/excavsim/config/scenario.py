@@ -1028,6 +1028,7 @@ SCHEMA: tuple[KeySpec, ...] = (
 KEYS: Mapping[str, KeySpec] = MappingProxyType({spec.key: spec for spec in SCHEMA})
 
 
+@functools.cache  # SCHEMA is fixed; every variant of a sweep asks again
 def _children(table: str) -> tuple[str, ...]:
     """The keys and sub-tables of ``table`` ("" for the top level) that SCHEMA gives, in order."""
     prefix = f"{table}." if table else ""
@@ -1042,9 +1043,10 @@ def _children(table: str) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _allowed(table: str) -> set[str]:
+@functools.cache
+def _allowed(table: str) -> frozenset[str]:
     """The keys ``table`` may hold: what :meth:`Reader.check_keys` checks."""
-    return set(_children(table))
+    return frozenset(_children(table))
 
 
 def _names_when(table: str, when: str) -> tuple[str, ...]:

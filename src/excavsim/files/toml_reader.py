@@ -14,6 +14,7 @@ import functools
 import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any
 
@@ -154,7 +155,7 @@ class Reader:
     def fail(self, where: str, message: str) -> ValueError:
         return self.error(f"{self.origin}: {where}: {message}")
 
-    def check_keys(self, table: Mapping[str, Any], where: str, allowed: set[str]) -> None:
+    def check_keys(self, table: Mapping[str, Any], where: str, allowed: AbstractSet[str]) -> None:
         for key in table:
             if key not in allowed:
                 name = f"{where}.{key}" if where else key

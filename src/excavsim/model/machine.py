@@ -420,7 +420,7 @@ class Machine:
     # ------------------------------------------------------------------ checks
     def _check_consistency(self, where: str) -> None:
         """Per-value signs and the rules that relate two values; messages use the file's keys."""
-        for name, spec in _CHECKED:
+        for name, spec in () if _all_in_range(self) else _CHECKED:  # the loop words a failure
             rule = spec.rule
             values = np.atleast_1d(getattr(self, name))
             b = spec.range
@@ -538,6 +538,35 @@ _CHECKED: tuple[tuple[str, FieldSpec], ...] = tuple(
     (f.name, FIELDS[f.name]) for f in dataclasses.fields(Machine) if f.name in FIELDS
 )
 _FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(Machine))
+
+
+@functools.cache
+def _range_arrays() -> tuple[np.ndarray, ...]:
+    """Per float of the _CHECKED fields, in order: low, high, and whether the value must be
+    positive, must not be negative, or may have any sign (:func:`_all_in_range`)."""
+    columns: list[tuple[float, float, bool, bool, bool]] = []
+    for _, spec in _CHECKED:
+        row = (spec.range.low, spec.range.high, spec.rule == POSITIVE, spec.rule == NON_NEGATIVE)
+        columns += [(*row, spec.rule == ANY)] * (math.prod(spec.shape) if spec.shape else 1)
+    return tuple(np.array(c) for c in zip(*columns, strict=True))
+
+
+def _all_in_range(machine: Machine) -> bool:
+    """True when every value of ``machine`` keeps its field's sign rule and range: the check of
+    :meth:`Machine._check_consistency` over all fields at once (it words a failure field by
+    field)."""
+    low, high, positive, non_negative, any_sign = _range_arrays()
+    values = np.concatenate([np.atleast_1d(getattr(machine, name)) for name, _ in _CHECKED])
+    if values.shape != low.shape:
+        return False  # the field-by-field check says which
+    size = np.abs(values)
+    return bool(
+        np.all(np.isfinite(values))
+        and np.all(~positive | (values > 0.0))
+        and np.all(~non_negative | (values >= 0.0))
+        and np.all(size <= high)
+        and np.all(any_sign | (values == 0.0) | (size >= low))
+    )
 
 
 def _field_hint(name: str) -> str:
