@@ -1,9 +1,10 @@
 """The sweep's rate, old code and new side by side in one run: 1000 runs of ``paper-levelling``.
 
-Extracts the ``src/`` of a git commit (default ``main``) into a temporary folder and runs the
-sweep of ``bench_sweep.py`` (random +-20 % on the boom mass and the bulk modulus, seed 1, every
-core) with that code and with this checkout's, in interleaved rounds (old, new, old, new, ...),
-each job in a fresh process, as a user's script would start it:
+Extracts the ``src/`` of a git commit (default ``main``) into a temporary folder (and the new
+code's with ``--new COMMIT``; else this checkout's ``src/`` is the new code) and runs the sweep of
+``bench_sweep.py`` (random +-20 % on the boom mass and the bulk modulus, seed 1, every core) with
+the old code and with the new, in interleaved rounds (old, new, old, new, ...), each job in a
+fresh process, as a user's script would start it:
 
 * ``sweep_runs_per_s``: the sweep written to a temporary ``results.parquet`` with its figure, start
   to finish (``bench_sweep.py``'s headline);
@@ -35,8 +36,7 @@ import json, sys, tempfile, time
 from pathlib import Path
 
 def main(runs):
-    start = time.perf_counter()
-    import excavsim  # in the time: a user's script imports it too
+    import excavsim
 
     random = ["machine.boom.mass=-20%:+20%", "machine.hydraulics.bulk_modulus=-20%:+20%"]
     if runs == 0:  # warm the numba cache of this source tree
@@ -45,6 +45,7 @@ def main(runs):
         return
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "results.parquet"
+        start = time.perf_counter()
         table = excavsim.sweep("paper-levelling", random=random, samples=runs, seed=1, out=out)
         written = time.perf_counter() - start
         assert table.num_rows == runs and out.with_suffix(".png").exists()
@@ -64,13 +65,17 @@ if __name__ == "__main__":
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--against", default="main", help="the old code's commit")
+    parser.add_argument("--new", help="the new code's commit (default: this checkout's src/)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--runs", type=int, default=1000)
     args = parser.parse_args()
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        sources = {"old": extract_src(args.against, folder), "new": ROOT / "src"}
+        sources = {
+            "old": extract_src(args.against, folder / "old"),
+            "new": extract_src(args.new, folder / "new") if args.new else ROOT / "src",
+        }
         script = folder / "job.py"
         script.write_text(WORKER)
         for src in sources.values():  # warm the numba caches of both before timing
@@ -81,6 +86,7 @@ def main() -> None:
                 rounds[label].append(run_job(src, script, str(args.runs)))
     report = {
         "against": args.against,
+        "new": args.new or "this checkout",
         "runs": args.runs,
         "rounds": args.rounds,
         "load_average_before": [round(x, 2) for x in load_before],

@@ -66,3 +66,19 @@ def test_the_limits_are_named_where_they_are_broken():
     assert toml_reader.structure_problem(["x" * (MAX_TEXT + 1)]).startswith("[0]: a text")
     assert toml_reader.structure_problem("x" * (MAX_TEXT + 1)).startswith("the file: a text")
     assert toml_reader.structure_problem({"a": [{"b": 1}]}) == ""
+
+
+def test_a_value_written_deep_in_a_file_is_checked_at_its_depth():
+    assert toml_reader.structure_problem([1.0], depth=MAX_DEPTH - 1) == ""
+    assert "nested at most" in toml_reader.structure_problem([[1.0]], depth=MAX_DEPTH - 1)
+
+
+def test_a_sweep_value_beyond_the_limits_is_an_invalid_row_worded_as_for_a_file():
+    from excavsim.study.batch import sweep
+
+    table = sweep("paper-levelling", vary={"controller.servo.kind": ["x" * (MAX_TEXT + 1)]})
+    assert table.column("status").to_pylist() == ["invalid"]
+    assert table.column("reason").to_pylist() == [
+        f"paper-levelling run 0: controller.servo.kind: a text of at most {MAX_TEXT} characters, "
+        f"got {MAX_TEXT + 1}"
+    ]

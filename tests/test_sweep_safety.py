@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cli_run import invoke
-from excavsim.config.scenario import load_scenario
+from excavsim.config.scenario import Integrator, Timing, load_scenario
 from excavsim.study import batch
 from excavsim.study.batch import SweepError, sweep
 from excavsim.study.lock import lock_path
@@ -475,3 +475,51 @@ def test_a_small_sweep_runs_in_the_process_unless_workers_are_given(monkeypatch,
     monkeypatch.setattr(batch, "default_workers", lambda: 2)
     with pytest.raises(_NoPool):
         sweep(str(scenario_file), vary=vary, chunk_size=1)  # not small: on all cores
+
+
+# ------------------------------------------------------------------------ the serial estimate
+def _timing(integrator: str, plant_step: float = 0.5e-3, duration: float = 10.0) -> Timing:
+    return Timing(duration, 4e-3, plant_step, Integrator(integrator))
+
+
+def test_the_estimate_of_an_error_controlled_pair_counts_periods_not_plant_steps():
+    # the pairs take about one step a period whatever plant_step says (it is the RK4 step)
+    dp54 = batch.estimated_seconds(_timing("dp54"), 100)
+    assert batch.estimated_seconds(_timing("dp54", plant_step=0.1e-3), 100) == dp54
+    assert batch.estimated_seconds(_timing("bs32"), 100) == dp54
+    per_run = batch.SECONDS_PER_RUN + 2500 * batch.SECONDS_PER_PERIOD
+    assert dp54 == pytest.approx(100 * per_run)
+    assert batch.estimated_seconds(_timing("dp54", duration=5.0), 100) < dp54
+
+
+def test_the_estimate_of_fixed_rk4_grows_with_its_steps():
+    dp54 = batch.estimated_seconds(_timing("dp54"), 100)
+    rk4 = batch.estimated_seconds(_timing("rk4"), 100)
+    fine = batch.estimated_seconds(_timing("rk4", plant_step=0.1e-3), 100)
+    assert dp54 < rk4 < fine
+    assert rk4 - dp54 == pytest.approx(100 * 20_000 * batch.SECONDS_PER_RK4_STEP)
+
+
+def test_the_pool_starts_before_planning_only_when_it_is_sure_to_be_used(monkeypatch):
+    started: list[int] = []
+
+    class Started:
+        def __init__(self, n):
+            started.append(n)
+
+    monkeypatch.setattr(batch, "_Local", Started)
+    monkeypatch.setattr(batch, "default_workers", lambda: 2)
+    many = batch.parse_axes([f"{MASS}=-20%:+20%"], "random")
+    grid = batch.parse_axes([f"{MASS}=-10%:10%:3"], "grid")
+    # small by the estimate's lower bound (runs x SECONDS_PER_RUN) or too few runs: not started
+    assert batch._early_pool((), many, 10, None, None, False, None) is None
+    assert batch._early_pool(grid, (), None, 2, None, False, None) is None  # 3 < 4 per worker
+    # a client, a resume or chunks of the caller's size: _run decides
+    assert batch._early_pool((), many, 1000, None, "tcp://x:1", False, None) is None
+    assert batch._early_pool((), many, 1000, None, None, True, None) is None
+    assert batch._early_pool((), many, 1000, None, None, False, 10) is None
+    assert batch._early_pool((), many, 1000, 1, None, False, None) is None
+    assert started == []
+    assert isinstance(batch._early_pool((), many, 1000, None, None, False, None), Started)
+    assert isinstance(batch._early_pool((), many, 8, 2, None, False, None), Started)
+    assert started == [2, 2]

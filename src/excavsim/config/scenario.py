@@ -1131,18 +1131,23 @@ class Scenario:
         return cls._build(copy.deepcopy(dict(data)), origin, source, _File({}, origin, folder))
 
     @classmethod
-    def _build(cls, data: dict[str, Any], origin: str, source: str | None, file: _File) -> Scenario:
+    def _build(
+        cls, data: dict[str, Any], origin: str, source: str | None, file: _File, checked=False
+    ) -> Scenario:
         # ``data`` becomes the scenario's own (callers pass a copy nobody else holds)
-        scenario = _read(data, origin, file.folder)
+        scenario = _read(data, origin, file.folder, checked)
         return dataclasses.replace(
             scenario, _source_text=source, _file=dataclasses.replace(file, data=data)
         )
 
     @classmethod
-    def _from_owned_dict(cls, data: dict[str, Any], origin: str, folder: str | None) -> Scenario:
-        """:meth:`from_dict` without the defensive copy, for a ``data`` made for this call."""
+    def _from_owned_dict(
+        cls, data: dict[str, Any], origin: str, folder: str | None, checked: bool = False
+    ) -> Scenario:
+        """:meth:`from_dict` without the defensive copy, for a ``data`` made for this call;
+        ``checked``: ``data`` is known to keep the file limits (:func:`structure_problem`)."""
         folder_path = Path(folder) if folder is not None else None
-        return cls._build(data, origin, None, _File({}, origin, folder_path))
+        return cls._build(data, origin, None, _File({}, origin, folder_path), checked)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed, in SI, validated like a file.
@@ -1265,13 +1270,19 @@ class Scenario:
     # ------------------------------------------------------------------ objects for a run
     def path_object(self) -> LinePath | PolylinePath | None:
         """The reference path with its time law (:mod:`excavsim.control.trajectory`); None for a stroke
-        step, which has no tip path."""
+        step, which has no tip path. Made once per path: a run's set-up, record and metrics
+        each ask for it (the path objects are immutable)."""
         p = self.path
+        made = self.__dict__.get("_path_object")  # not a field: a replaced path is made anew
+        if made is not None and made[0] is p:
+            return made[1]
+        path: LinePath | PolylinePath | None = None
         if p.kind is PathKind.LINE:
-            return LinePath(p.points[0], p.points[1], p.start_time, p.end_time, p.orientation)
-        if p.kind is PathKind.POLYLINE:
-            return PolylinePath(p.points, p.start_time, p.end_time, p.orientation)
-        return None
+            path = LinePath(p.points[0], p.points[1], p.start_time, p.end_time, p.orientation)
+        elif p.kind is PathKind.POLYLINE:
+            path = PolylinePath(p.points, p.start_time, p.end_time, p.orientation)
+        object.__setattr__(self, "_path_object", (p, path))
+        return path
 
     def contact(self) -> SpringDamper | FixedGround | None:
         """The environment's contact model, None in free space: the spring-damper of Eq. (24)
@@ -1333,9 +1344,9 @@ _TOP_KEYS = _allowed("")
 _STEP_KIND = '"stroke-step"'
 
 
-def _read(data: dict[str, Any], origin: str, folder: Path | None) -> Scenario:
+def _read(data: dict[str, Any], origin: str, folder: Path | None, checked=False) -> Scenario:
     r = Reader(origin, ScenarioError, source_required=False)
-    problem = structure_problem(data)
+    problem = "" if checked else structure_problem(data)
     if problem:
         raise ScenarioError(f"{origin}: {problem}")
     r.check_keys(data, "", _TOP_KEYS)

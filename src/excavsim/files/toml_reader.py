@@ -90,13 +90,15 @@ def _text_problem(text: str) -> str:
     return structure_problem(_parsed(text))
 
 
-def structure_problem(tree: Any) -> str:
+def structure_problem(tree: Any, depth: int = 0) -> str:
     """'' when a parsed file keeps the limits of :mod:`excavsim.files.bounds` (at most MAX_DEPTH
     levels of tables and lists, texts of at most MAX_TEXT characters, lists of at most MAX_LIST
     elements), else ``"<dotted key>: <what is allowed>"``. Iterative: a list nested 100,000 deep
     must not exhaust the stack. A node's dotted key is spelled only for the message: each node
-    carries a link to its parent's (the check runs for every variant of a sweep)."""
-    stack: list[tuple[Any, Any, int]] = [(tree, None, 0)]
+    carries a link to its parent's (the check runs for every variant of a sweep). ``depth``: how
+    deep ``tree`` sits in a file (a value written into one; the key the message names is then
+    relative to ``tree``)."""
+    stack: list[tuple[Any, Any, int]] = [(tree, None, depth)]
     while stack:
         node, path, depth = stack.pop()
         if isinstance(node, str):

@@ -56,7 +56,7 @@ import numpy as np
 
 from excavsim.config.scenario import KEYS, SCORING_WINDOWS, Scenario
 from excavsim.files import units as file_units
-from excavsim.files.toml_reader import copy_tree, parse_toml
+from excavsim.files.toml_reader import copy_tree, parse_toml, structure_problem
 from excavsim.files.units import UnitError, convert
 from excavsim.model.machine import FIELD_OF_KEY, FIELDS
 from excavsim.study.designs import NAMES as DESIGN_NAMES
@@ -464,8 +464,9 @@ def _check_axis(axis: Axis, target: Target) -> None:
         raise SweepError(f"{spec}: {target.key} is 0 in the file; a % change of 0 stays 0")
 
 
-def apply(data: dict, target: Target, value: Any, relative: bool) -> None:
-    """Write one sampled ``value`` at ``target`` into a parsed scenario file, in place."""
+def apply(data: dict, target: Target, value: Any, relative: bool) -> Any:
+    """Write one sampled ``value`` at ``target`` into a parsed scenario file, in place; what was
+    written (the value in the file's unit)."""
     if relative:
         factor = 1.0 + float(value) / 100.0
         nominal = target.nominal
@@ -482,11 +483,12 @@ def apply(data: dict, target: Target, value: Any, relative: bool) -> None:
     leaf = target.path[-1]
     if not target.index:
         node[leaf] = value
-        return
+        return value
     node = node[leaf]
     for i in target.index[:-1]:
         node = node[i]
     node[target.index[-1]] = value
+    return value
 
 
 # ------------------------------------------------------------------------------------ the plan
@@ -507,16 +509,25 @@ class Variants:
     targets: tuple[Target, ...]
     units: Mapping[str, file_units.Parsed] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        problem = structure_problem(self.template)  # once: build() checks only what it writes
+        if problem:
+            raise SweepError(f"{self.name}: {problem}")
+
     def build(self, values: Sequence[Any], run_id: int, origin: str | None = None) -> Scenario:
         """The scenario of run ``run_id``: ``template`` with its ``values`` (one per axis, as
         written) applied, read like a file; raises :class:`ScenarioError`, whose message starts
         with ``origin`` (default: the scenario's name and the run id)."""
         file_units.seed(self.units)
         data = copy_tree(self.template)
+        checked = True  # the template keeps the file limits: only what is written can break them
         for target, axis, value in zip(self.targets, self.axes, values, strict=True):
-            apply(data, target, value, axis.relative)
+            written = apply(data, target, value, axis.relative)
+            depth = len(target.path) + len(target.index)
+            checked = checked and not structure_problem(written, depth)
         where = origin if origin is not None else f"{self.name} run {run_id}"
-        return Scenario._from_owned_dict(data, where, self.folder)
+        # not checked: the whole file is, and the message names the key as for a file
+        return Scenario._from_owned_dict(data, where, self.folder, checked)
 
 
 @dataclass(frozen=True)
