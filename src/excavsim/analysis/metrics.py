@@ -41,12 +41,14 @@ class Window:
         self.shape = t.shape
         if t.ndim == 1 and np.any(np.diff(t) <= 0.0):
             raise ValueError("time must be strictly increasing")
-        self.keep = None  # all samples
+        self.keep: slice | None = None  # all samples
         if window is not None and t.ndim == 1:
-            keep = (t >= window[0]) & (t <= window[1])
-            if not np.any(keep):
+            inside = np.flatnonzero((t >= window[0]) & (t <= window[1]))
+            if inside.size == 0:
                 raise ValueError(f"no samples in the window [{window[0]}, {window[1]}] s")
-            t, self.keep = t[keep], keep
+            # t increases, so the samples inside are one run of them: a slice, views not copies
+            self.keep = slice(int(inside[0]), int(inside[-1]) + 1)
+            t = t[self.keep]
         self.t = t  # the samples' times
         self.dt = np.diff(t)
 

@@ -63,6 +63,7 @@ class Layout:
             self._offset[f.name] = offset
             offset += f.size
         self.size = offset
+        self._field = {f.name: f for f in fields}
 
     def offset(self, name: str) -> int:
         """Where field ``name`` starts in the block."""
@@ -76,7 +77,7 @@ class Layout:
     def field(self, name: str) -> Field:
         """The declaration of field ``name``."""
         self.offset(name)  # words a missing name
-        return next(f for f in self.fields if f.name == name)
+        return self._field[name]
 
     def columns(self) -> list[str]:
         """One name per float of the block, in block order."""
@@ -107,8 +108,8 @@ class Layout:
                 raise ValueError(f"layout {self.name}: not packed: {', '.join(missing)}")
         block = np.full(self.size, fill)
         for name, value in values.items():
-            f = self.field(name)
             start = self.offset(name)
+            f = self._field[name]
             v = np.ravel(np.asarray(value, dtype=float))
             if v.size != f.size:
                 raise ValueError(
@@ -120,5 +121,4 @@ class Layout:
     def view(self, block: np.ndarray, name: str) -> np.ndarray:
         """Field ``name`` of ``block`` (a view; along the last axis for a recorded table)."""
         start = self.offset(name)
-        f = self.field(name)
-        return block[..., start : start + f.size]
+        return block[..., start : start + self._field[name].size]
