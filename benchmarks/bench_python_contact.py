@@ -10,7 +10,8 @@ and with ``"rk4"`` at h = 0.5 ms (the former default), in interleaved rounds:
 * ``dp54_force_calls``, ``rk4_force_calls``: how often the model's ``force`` was called in a run
   (one call per derivative evaluation);
 * ``rk4_over_dp54``: the ratio of the medians and the median of the rounds' own ratios;
-* ``max_stroke_difference_mm``: the largest difference of the three strokes between the two.
+* ``dp54_max_stroke_error_mm``, ``rk4_max_stroke_error_mm``: the largest error of the three
+  strokes over the run against the pair at rtol = atol = 1e-10 (run once, not timed).
 
 Run: ``.venv/bin/python benchmarks/bench_python_contact.py [--rounds 5]``; writes
 ``benchmarks/results/bench_python_contact.json``.
@@ -55,8 +56,9 @@ class Counted:
         return self.model.force(t, x, xdot, x_env, xdot_env)
 
 
-def _scenario(integrator: str):
-    """The example's run: the first quarter of paper-levelling's path, 3 s."""
+def _scenario(integrator: str, tolerance: float | None = None):
+    """The example's run: the first quarter of paper-levelling's path, 3 s (the pair at
+    rtol = atol = ``tolerance`` when given)."""
     scenario = excavsim.load_scenario("paper-levelling")
     start, end = np.asarray(scenario.path.points)
     for key, value in [
@@ -66,6 +68,10 @@ def _scenario(integrator: str):
         ("timing.integrator", integrator),
     ]:
         scenario = scenario.with_value(key, value)
+    if tolerance is not None:
+        scenario = scenario.with_value("timing.rtol", tolerance).with_value(
+            "timing.atol", tolerance
+        )
     return scenario
 
 
@@ -88,10 +94,14 @@ def main() -> None:
             results[name] = excavsim.simulate(scenario, contact=model)
             times[name].append(time.perf_counter() - start)
             calls[name] = model.calls
-    strokes = [
-        np.max(np.abs(results["dp54"][f"stroke_{j}"] - results["rk4"][f"stroke_{j}"]))
-        for j in ("boom", "arm", "bucket")
-    ]
+    reference = excavsim.simulate(_scenario("dp54", 1e-10), contact=soil())
+
+    def stroke_error_mm(result) -> float:
+        return 1e3 * max(
+            float(np.max(np.abs(result[f"stroke_{j}"] - reference[f"stroke_{j}"])))
+            for j in ("boom", "arm", "bucket")
+        )
+
     report = {
         "run": "examples/python_contact.py's Hunt-Crossley soil, paper-levelling's first quarter, 3 s",
         "rounds": args.rounds,
@@ -108,7 +118,8 @@ def main() -> None:
         "rk4_over_dp54_median_of_rounds": statistics.median(
             r / d for r, d in zip(times["rk4"], times["dp54"], strict=True)
         ),
-        "max_stroke_difference_mm": 1e3 * float(max(strokes)),
+        "dp54_max_stroke_error_mm": stroke_error_mm(results["dp54"]),
+        "rk4_max_stroke_error_mm": stroke_error_mm(results["rk4"]),
     }
     RESULTS.parent.mkdir(exist_ok=True)
     RESULTS.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")

@@ -10,7 +10,8 @@ that was the default), written in chunks to a temporary
   and the same sweep without ``out`` (the table in memory, no file, no figure), which does what
   the one-by-one loop below does and gives the like-for-like ratio; every figure is the median of
   ``--repeats`` rounds (default 5), each round all four timings;
-* the sweep with one worker, in this process, on the first ``--baseline`` runs (default 200);
+* the sweep with one worker, in this process, on the first ``--baseline`` runs (default 200),
+  and ``batch.estimated_seconds`` of those runs over the time they took;
 * the same first runs one by one the way a user would write it: ``with_value`` per changed key,
   ``excavsim.sim.simulate.simulate`` (compiled backend), ``run_metrics``; scaled to 1000 runs; the
   rows of the sweep are checked to hold the same metrics;
@@ -41,7 +42,7 @@ from excavsim.sim import compiled_loop as compiled_loop
 from excavsim.sim.backend import Backend
 from excavsim.sim.closed_loop import build
 from excavsim.sim.simulate import simulate
-from excavsim.study.batch import default_workers, sweep
+from excavsim.study.batch import default_workers, estimated_seconds, sweep
 from excavsim.study.variation import make_plan, parse_axes
 
 SCENARIO = "paper-levelling"
@@ -159,6 +160,8 @@ def main() -> None:
         "sweep_plant_steps_per_s": runs_per_s * steps_per_run,
         "serial_sweep_runs": n_base,
         "serial_sweep_runs_per_s": n_base / serial_s,
+        # batch.estimated_seconds (what decides a small sweep runs in the process) against it
+        "serial_estimate_over_measured": estimated_seconds(base.timing, n_base) / serial_s,
         "one_by_one_runs": n_base,
         "one_by_one_runs_per_s": loop_runs_per_s,
         "one_by_one_1000_runs_s_scaled": 1000 / loop_runs_per_s,

@@ -516,11 +516,11 @@ def _connected(
 
 #: What a run of a sweep costs in this process beside its ticks [s]: validating the variant, its
 #: set-up, the record and the metrics (measured on the 2-core machine, docs/parts/sweeps.md).
-SECONDS_PER_RUN = 5e-3
+SECONDS_PER_RUN = 6e-3
 #: What each control period of a run costs [s]: the controller's tick, its share of the record
 #: and the metrics, and the plant over the period with an error-controlled pair (``dp54``,
 #: ``bs32``), which takes about one step a period at the default tolerances (docs/model.md).
-SECONDS_PER_PERIOD = 3e-6
+SECONDS_PER_PERIOD = 4e-6
 #: What each plant step of fixed-step RK4 (``integrator = "rk4"``, h = ``plant_step``) adds [s].
 SECONDS_PER_RK4_STEP = 0.8e-6
 #: Below this estimated serial time a sweep with ``workers`` unset runs in this process: starting
