@@ -26,7 +26,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from old_and_new import ROOT, extract_src, run_job, summary
+from old_and_new import ROOT, extract_src, interleaved_rounds, summary
 
 RESULTS = Path(__file__).with_name("results") / "bench_side_by_side.json"
 BEFORE_REDESIGN = "d8d0c94"  # main before issue 8's redesign (its behaviour snapshot)
@@ -74,15 +74,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         sources = {"old": extract_src(args.against, folder), "new": ROOT / "src"}
-        script = folder / "job.py"
-        script.write_text(WORKER)
-        for src in sources.values():  # warm the numba caches of both before timing
-            run_job(src, script, "0")
-        rounds: dict[str, list[dict]] = {"old": [], "new": []}
-        for i in range(args.rounds):
-            for label, src in sources.items():
-                rounds[label].append(run_job(src, script, str(args.sweep_runs)))
-                print(f"round {i + 1} {label}: {rounds[label][-1]}", flush=True)
+        rounds = interleaved_rounds(
+            sources, WORKER, folder, args.rounds, str(args.sweep_runs), log=True
+        )
     summed = summary(rounds)
     report = {
         "against": args.against,

@@ -26,7 +26,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from old_and_new import ROOT, extract_src, run_job, summary
+from old_and_new import ROOT, extract_src, interleaved_rounds, summary
 
 RESULTS = Path(__file__).with_name("results") / "bench_sweep_old_and_new.json"
 
@@ -76,14 +76,7 @@ def main() -> None:
             "old": extract_src(args.against, folder / "old"),
             "new": extract_src(args.new, folder / "new") if args.new else ROOT / "src",
         }
-        script = folder / "job.py"
-        script.write_text(WORKER)
-        for src in sources.values():  # warm the numba caches of both before timing
-            run_job(src, script, "0")
-        rounds: dict[str, list[dict]] = {"old": [], "new": []}
-        for _ in range(args.rounds):
-            for label, src in sources.items():
-                rounds[label].append(run_job(src, script, str(args.runs)))
+        rounds = interleaved_rounds(sources, WORKER, folder, args.rounds, str(args.runs), log=True)
     report = {
         "against": args.against,
         "new": args.new or "this checkout",

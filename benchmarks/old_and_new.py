@@ -1,7 +1,8 @@
 """Old and new code side by side: what ``bench_side_by_side.py`` and ``bench_units.py`` share.
 
 The ``src/`` of a git commit is extracted into a folder (:func:`extract_src`), a job script runs
-in a fresh process on either source tree and prints one JSON line (:func:`run_job`), and the
+in a fresh process on either source tree and prints one JSON line (:func:`run_job`), in rounds
+that take turns (:func:`interleaved_rounds`), and the
 interleaved rounds are summed up as medians, their ratios new / old and the median of each
 round's own ratio (:func:`summary`; old and new ran back to back in a round, so a slow drift of
 the shared machine's speed cancels in that last one).
@@ -43,6 +44,26 @@ def run_job(src: Path, script: Path, *args: str) -> dict:
         cwd=script.parent,
     )
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def interleaved_rounds(
+    sources: dict[str, Path], worker: str, folder: Path, rounds: int, *args: str, log=False
+) -> dict[str, list[dict]]:
+    """The job ``worker`` (a script's text, written into ``folder``) on each source tree of
+    ``sources`` ({label: src}), first once with ``"0"`` to warm the numba caches of each tree,
+    then ``rounds`` times with ``args``, the trees taking turns; each run's JSON by label.
+    ``log``: print each run's result as it comes."""
+    script = folder / "job.py"
+    script.write_text(worker)
+    for src in sources.values():  # warm the numba caches of both before timing
+        run_job(src, script, "0")
+    out: dict[str, list[dict]] = {label: [] for label in sources}
+    for i in range(rounds):
+        for label, src in sources.items():
+            out[label].append(run_job(src, script, *args))
+            if log:
+                print(f"round {i + 1} {label}: {out[label][-1]}", flush=True)
+    return out
 
 
 def summary(rounds: dict[str, list[dict]]) -> dict[str, dict]:

@@ -22,17 +22,19 @@ reason, its warnings, the varied values, the seed and every metric, flattened to
 dotted column names (``tracking_error_rms_mm.norm``, ``force.model.scoring.mean_error_N[1]``).
 
 Runs go out in chunks: to a local process pool (``workers`` processes, all cores by default, or
-this process when the sweep is small: :data:`IN_PROCESS_BELOW_S`; one worker runs in this process)
-or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a scheduler address). With
+this process when the sweep is small: :data:`IN_PROCESS_BELOW_S`, :func:`estimated_seconds`; one
+worker runs in this process; a pool sure to be used starts before the runs are planned, so its
+workers import excavsim meanwhile) or to a Dask cluster (``client``: a ``dask.distributed.Client`` or a scheduler address). With
 ``out`` the sweep holds the output's lock (:mod:`excavsim.study.lock`: one sweep at a time) and
 every finished chunk is written at once (:mod:`excavsim.study.store`), so an interrupted sweep
 keeps its chunks and ``resume=True`` runs only the missing ones; the merged table and its summary
 figure (:mod:`excavsim.study.figures`) are written beside each other. An interrupt or an error
 ends the worker processes at once; the runs in flight are lost, the written chunks kept.
 
-Why processes and not threads: the kernel releases the GIL, but each run also has ~4 ms of Python
-(its variant, setup, signals and metrics) beside ~12.5 ms in the kernel; threads measured no
-faster than processes on 2 cores and would stop scaling on more (docs/parts/sweeps.md).
+Why processes and not threads: the kernel releases the GIL, but each run also has ~6 ms of Python
+(its variant, setup, signals and metrics) beside ~7 ms in the kernel (the default integrator);
+threads measured no faster than processes on 2 cores and would stop scaling on more
+(docs/parts/sweeps.md).
 """
 
 from __future__ import annotations
