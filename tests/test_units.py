@@ -302,7 +302,8 @@ print("pint" in sys.modules)
 @pytest.mark.parametrize("handed", [True, False], ids=["units-handed-over", "none-handed"])
 def test_a_sweep_worker_reads_its_variants_without_pint(handed):
     """A sweep's variants carry the units the parent parsed (units.seed): a worker process builds
-    a variant without importing pint (~0.3 s a worker saves); without them it imports pint."""
+    a variant without importing pint (~0.6 s a worker saves); without them too, now that the
+    built-in files' units are in files.unit_table (a unit outside it would need pint)."""
     import dataclasses
     import pickle
     import subprocess
@@ -319,7 +320,7 @@ def test_a_sweep_worker_reads_its_variants_without_pint(handed):
         capture_output=True,
         check=True,
     )
-    assert done.stdout.decode().strip() == str(not handed)
+    assert done.stdout.decode().strip() == "False"
 
 
 # ------------------------------------------------------------- values with a unit (--set, sweeps)
@@ -445,3 +446,26 @@ def test_the_docs_table_of_kinds_is_the_code():
     for kind, spec in KINDS.items():
         examples = ", ".join(f"`{u}`" for u in spec.examples)
         assert f"| {kind} | `{spec.si}` | {examples} |" in text, kind
+
+
+def test_the_unit_table_is_what_pint_makes_of_each_unit():
+    # files.unit_table lets a process read the built-in files without pint: it must be pint's
+    from excavsim.files.unit_table import UNITS
+
+    known = units._known()
+    assert set(known) == set(UNITS)
+    for text, parsed in known.items():
+        assert parsed == units._parse(text), text  # _parse always asks pint
+
+
+def test_the_unit_table_holds_every_unit_the_builtin_files_and_kinds_write():
+    import importlib.util
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "unit_table.py"
+    spec = importlib.util.spec_from_file_location("unit_table_script", script)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert set(module.texts()) == set(units._known()), "rerun scripts/unit_table.py --write"
+    assert {"kg", "bar", "L/min", "deg", "t", "-", "turn"} <= set(units._known())

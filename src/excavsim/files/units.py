@@ -24,8 +24,12 @@ How a unit is checked and converted, and why:
 * **``t`` is the metric tonne** (1000 kg), defined so on the registry whatever a pint version
   calls ``t`` (pint 0.25's ``t`` is ``metric_ton``). ``gpm`` is the US gallon per minute, which
   pint lacks. ``-`` is a plain number, as the files write it.
-* **Speed**: the registry is made on first use (pint's import and registry take ~0.3 s, paid only
-  by a process that reads a unit), each unit text is parsed once per process (:func:`parse`) and
+* **Speed**: the units of the built-in files and every kind's SI and example units are in
+  :mod:`excavsim.files.unit_table`, what pint makes of them written out exactly
+  (scripts/unit_table.py; tests/test_units.py holds it equal to pint), so reading the built-in
+  files needs no pint; the registry is made on first use of any other unit (pint's import and
+  registry take ~0.6 s, paid only by a process that reads such a unit), each unit text is parsed
+  once per process (:func:`parse`) and
   every (kind, unit) factor is cached (:func:`functools.lru_cache`), so a sweep that reads the
   same file thousands of times parses each unit once; a cached conversion is one multiplication,
   as with the table. A sweep hands its workers the units the parent parsed (:func:`seed`, through
@@ -164,10 +168,22 @@ def parse(unit: str) -> Parsed:
     found = _PARSED.get(unit)
     if found is not None:
         return found
-    parsed = _parse(unit)
+    parsed = _known().get(unit) or _parse(unit)
     if len(_PARSED) < MAX_PARSED:
         _PARSED[unit] = parsed
     return parsed
+
+
+@functools.cache
+def _known() -> dict[str, Parsed]:
+    """The units of the built-in files and of every kind (:mod:`excavsim.files.unit_table`, what
+    pint makes of them, written by scripts/unit_table.py): reading a built-in file needs no pint."""
+    from excavsim.files.unit_table import UNITS
+
+    return {
+        text: Parsed(Fraction(f), frozenset((name, Fraction(p)) for name, p in dimension), hertz)
+        for text, (f, dimension, hertz) in UNITS.items()
+    }
 
 
 def parsed_units() -> dict[str, Parsed]:

@@ -169,9 +169,11 @@ def _worker_start(parent: int) -> None:
     if os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     # the modules of a run, imported now: a pool started early (:func:`_early_pool`) does this
-    # while the parent is still planning, not when the first chunk arrives
+    # while the parent is still planning, not when the first chunk arrives; and numba's lowering
+    # registries, which it loads at a process's first compiled call (~0.5 s), by one small call
     importlib.import_module("excavsim.analysis.scoring")
     importlib.import_module("excavsim.sim.simulate")
+    importlib.import_module("excavsim.model.hydraulic_laws").orifice_law(0.0, 1.0)
 
 
 def _started() -> None:
