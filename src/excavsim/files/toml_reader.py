@@ -14,6 +14,7 @@ import functools
 import math
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Set as AbstractSet
 from pathlib import Path
 from typing import Any
 
@@ -89,13 +90,15 @@ def _text_problem(text: str) -> str:
     return structure_problem(_parsed(text))
 
 
-def structure_problem(tree: Any) -> str:
+def structure_problem(tree: Any, depth: int = 0) -> str:
     """'' when a parsed file keeps the limits of :mod:`excavsim.files.bounds` (at most MAX_DEPTH
     levels of tables and lists, texts of at most MAX_TEXT characters, lists of at most MAX_LIST
     elements), else ``"<dotted key>: <what is allowed>"``. Iterative: a list nested 100,000 deep
     must not exhaust the stack. A node's dotted key is spelled only for the message: each node
-    carries a link to its parent's (the check runs for every variant of a sweep)."""
-    stack: list[tuple[Any, Any, int]] = [(tree, None, 0)]
+    carries a link to its parent's (the check runs for every variant of a sweep). ``depth``: how
+    deep ``tree`` sits in a file (a value written into one; the key the message names is then
+    relative to ``tree``)."""
+    stack: list[tuple[Any, Any, int]] = [(tree, None, depth)]
     while stack:
         node, path, depth = stack.pop()
         if isinstance(node, str):
@@ -154,7 +157,7 @@ class Reader:
     def fail(self, where: str, message: str) -> ValueError:
         return self.error(f"{self.origin}: {where}: {message}")
 
-    def check_keys(self, table: Mapping[str, Any], where: str, allowed: set[str]) -> None:
+    def check_keys(self, table: Mapping[str, Any], where: str, allowed: AbstractSet[str]) -> None:
         for key in table:
             if key not in allowed:
                 name = f"{where}.{key}" if where else key
