@@ -6,7 +6,8 @@ for the run's path"). With ``design = "pi"`` (or ``"pi-and-pressure-feedback"``)
 up with the gains :func:`excavsim.analysis.servo_design.design_servo` gives for *its* path,
 machine and control period, as ``excavsim tune`` (``--pressure-feedback``) would write them, at
 :data:`DESIGN_POSES` poses. The design does not depend on the ground, F_d or the run's length,
-so the variants of a sweep over those share it.
+so runs that differ only in those share it (a study's variants run the file's gains unless it
+asks: study.variation.make_plan).
 
 Designs are kept (files.design_cache: memory, and one JSON file per design on disk) under a key
 over every input the design reads: the machine, the path, the control period, the servo section
