@@ -212,11 +212,10 @@ def levelling_metrics(result: Result, windows: Windows | None = None) -> dict:
         # line): what the force loop asks for (its penetration F_d/K_e), not a servo error.
         command = result["contour_error"] - servo
         out["command_contour_error_rms_mm"] = float(tracking.rms(command)) * _MM
-        keep = (t >= tw[0]) & (t <= tw[1])
-        eps = np.where(keep, np.abs(result["contour_error"]), -np.inf)
+        eps = np.abs(tracking.samples(result["contour_error"]))
         k = int(np.argmax(eps))
         out["contour_error_max_abs_mm"] = float(eps[k]) * _MM
-        out["contour_error_max_abs_time_s"] = float(t[k])
+        out["contour_error_max_abs_time_s"] = float(tracking.t[k])
         out["tracking_error_rms_mm"] = {
             "x": float(track.per_axis[0]) * _MM,
             "y": float(track.per_axis[1]) * _MM,
