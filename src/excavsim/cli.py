@@ -977,13 +977,12 @@ def _study_design_note(sc, settings, specs) -> None:
     machine, the control period) of a scenario that designs its servos, and runs the file's
     gains instead (study.variation.make_plan)."""
     from excavsim.config.scenario import ServoDesignMode
+    from excavsim.sim.servo_for_path import DESIGN_INPUT_KEYS
 
     if sc.controller.servo.design is ServoDesignMode.NONE or _sets_servo_design(settings):
         return
     keys = [str(spec).split("=", 1)[0].strip() for spec in specs or []]
-    if any(
-        k.startswith(("path.", "machine.", "stroke_step.", "timing.control_period")) for k in keys
-    ):
+    if any(k.startswith(DESIGN_INPUT_KEYS) for k in keys):
         sys.stderr.write(
             "excavsim: note: the variants run the file's servo gains, not ones designed for each "
             "variant's path or machine (--set controller.servo.design="

@@ -461,9 +461,12 @@ def tuned_values(scenario: Scenario, design: ServoDesign) -> dict[str, tuple[obj
     return out
 
 
-def with_servo_values(scenario: Scenario, values: dict[str, tuple[object, str]]) -> Scenario:
-    """``scenario`` with the ``[controller.servo]`` ``values`` of :func:`tuned_values` (each key's
-    value and its ``source``), every other value unchanged."""
+def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Scenario:
+    """``scenario`` with the designed ``[controller.servo]`` gains (:func:`design_servo` when no
+    design is given), every other value unchanged; each designed value's ``source`` says so."""
+    if design is None:
+        design = design_servo(scenario)
+    values = tuned_values(scenario, design)
     out = scenario.replace(
         **{
             f"controller__servo__{key}": np.asarray(v, dtype=float) if isinstance(v, list) else v
@@ -475,11 +478,3 @@ def with_servo_values(scenario: Scenario, values: dict[str, tuple[object, str]])
     for key, (_, text) in values.items():
         out = out.with_source(f"controller.servo.{key}", text)
     return out
-
-
-def tuned_scenario(scenario: Scenario, design: ServoDesign | None = None) -> Scenario:
-    """``scenario`` with the designed ``[controller.servo]`` gains (:func:`design_servo` when no
-    design is given), every other value unchanged; each designed value's ``source`` says so."""
-    if design is None:
-        design = design_servo(scenario)
-    return with_servo_values(scenario, tuned_values(scenario, design))

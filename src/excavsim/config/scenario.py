@@ -111,7 +111,7 @@ class ServoDesignMode(enum.Enum):
 
 #: The ``[controller.servo]`` values ``design`` writes at set-up. Changing one (``with_value``,
 #: ``replace``, ``--set``, a sweep's KEY) sets ``design = "none"`` with it, so that the value set
-#: is the value run, unless ``design`` is given in the same change.
+#: is the value run, unless ``design`` is given in the same change (:func:`sets_servo_values`).
 DESIGNED_SERVO_KEYS = tuple(
     f"controller.servo.{k}"
     for k in (
@@ -124,14 +124,12 @@ DESIGNED_SERVO_KEYS = tuple(
 )
 
 
-def _turns_design_off(scenario: Scenario, dotted_key: str) -> bool:
-    """True when changing ``dotted_key`` (an element ``[i]`` or a ``.unit`` included) changes a
-    value that ``scenario``'s servo design would write over."""
-    base = re.sub(r"\[\d+\]$", "", dotted_key)
-    base = base.removesuffix(".unit").removesuffix(".value")
-    return (
-        base in DESIGNED_SERVO_KEYS and scenario.controller.servo.design is not ServoDesignMode.NONE
-    )
+def sets_servo_values(keys) -> bool:
+    """True when a change of the dotted ``keys`` (an element ``[i]``, a ``.unit`` or ``.value``
+    included) sets a value of :data:`DESIGNED_SERVO_KEYS` and does not give
+    ``controller.servo.design``: the change turns the set-up design off."""
+    bases = {re.sub(r"\[\d+\]$", "", k).removesuffix(".unit").removesuffix(".value") for k in keys}
+    return not bases.isdisjoint(DESIGNED_SERVO_KEYS) and "controller.servo.design" not in bases
 
 
 class ContactKind(enum.Enum):
@@ -1215,9 +1213,8 @@ class Scenario:
         by name or path (``machine="paper"``) or by :meth:`with_value` (``"machine.boom.mass"``).
         """
         where = f"scenario {self.name!r} (replace)"
-        given = {".".join(k.split("__")) for k in changes}
-        if given & set(DESIGNED_SERVO_KEYS) and "controller.servo.design" not in given:
-            changes = {**changes, "controller__servo__design": ServoDesignMode.NONE}  # yours
+        if sets_servo_values(".".join(k.split("__")) for k in changes):  # a gain set is run
+            changes = {**changes, "controller__servo__design": ServoDesignMode.NONE}
         tree: dict[str, Any] = {}
         for key, value in changes.items():
             parts = key.split("__")
@@ -1265,7 +1262,10 @@ class Scenario:
             _add_window(data, parts[1], value, self.scoring)
         else:
             _set_existing(data, parts, value, dotted_key, where)
-        if _turns_design_off(self, dotted_key):  # a gain you set is the gain you get
+        if (
+            sets_servo_values([dotted_key])
+            and self.controller.servo.design is not ServoDesignMode.NONE
+        ):  # a gain you set is the gain you get
             data["controller"]["servo"]["design"] = ServoDesignMode.NONE.value
         return self._reread(data, f"with {dotted_key} = {value!r}")
 

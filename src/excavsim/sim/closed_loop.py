@@ -197,18 +197,12 @@ def _build(scenario) -> Setup:
 
 def _servo_meta(servo) -> dict:
     """The stroke servos' gains a run used (SI) and whether they were designed for its path."""
+    from excavsim.config.scenario import DESIGNED_SERVO_KEYS
+
+    names = [key.rsplit(".", 1)[1] for key in DESIGNED_SERVO_KEYS]
     return {
         "design": servo.design.value,
-        **{
-            key: np.asarray(getattr(servo, key), dtype=float).tolist()
-            for key in (
-                "proportional_gain",
-                "integral_gain",
-                "feedforward_gain",
-                "pressure_feedback_gain",
-                "pressure_feedback_cutoff",
-            )
-        },
+        **{k: np.asarray(getattr(servo, k), dtype=float).tolist() for k in names},
     }
 
 

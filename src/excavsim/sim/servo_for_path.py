@@ -37,6 +37,11 @@ DESIGN_PHASE_MARGIN_DEG = PHASE_MARGIN_DEG
 _KIND = "servo"
 
 
+#: The sweep KEYs (prefixes) that change what :func:`design_key` reads beside the servo section:
+#: a study over one of them would need a design per variant (cli's note says so).
+DESIGN_INPUT_KEYS = ("path.", "machine.", "stroke_step.", "timing.control_period")
+
+
 def design_key(scenario) -> str:
     """The cache key of the design of ``scenario``'s servos (see the module docstring)."""
     ctrl = scenario.controller
@@ -62,9 +67,9 @@ def _design(scenario, pressure_feedback: bool) -> dict:
         phase_margin_deg=DESIGN_PHASE_MARGIN_DEG,
         pressure_feedback=pressure_feedback,
     )
-    values = servo_design.tuned_values(scenario, design)
+    values = servo_design.tuned_values(scenario, design)  # (value, source): the value is run
     return {
-        "values": {key: [v, text] for key, (v, text) in values.items()},
+        "values": {key: v for key, (v, _) in values.items()},
         "failed": [c.reason for c in design.cylinders if not c.feasible],  # "boom: why ..."
     }
 
@@ -89,7 +94,7 @@ def designed(scenario):
             + _failures(found["failed"]),
             stacklevel=3,
         )
-    values = {key: v for key, (v, _) in found["values"].items()}
+    values = found["values"]
     sv = scenario.controller.servo
     if all(np.array_equal(np.asarray(getattr(sv, k), dtype=float), v) for k, v in values.items()):
         return scenario

@@ -55,11 +55,11 @@ from typing import Any
 import numpy as np
 
 from excavsim.config.scenario import (
-    DESIGNED_SERVO_KEYS,
     KEYS,
     SCORING_WINDOWS,
     Scenario,
     ServoDesignMode,
+    sets_servo_values,
 )
 from excavsim.files import units as file_units
 from excavsim.files.toml_reader import copy_tree, parse_toml, structure_problem
@@ -660,10 +660,8 @@ def make_plan(
             if target.path[1] not in parse_toml(probe.source).get("scoring", {}):
                 probe = probe.with_value(target.base_key, getattr(probe.scoring, target.path[1]))
     varied = {t.base_key for t in targets}
-    if (
-        (varied & set(DESIGNED_SERVO_KEYS) or not servo_design)
-        and "controller.servo.design" not in varied
-        and probe.controller.servo.design is not ServoDesignMode.NONE
+    if probe.controller.servo.design is not ServoDesignMode.NONE and (
+        sets_servo_values(varied) or (not servo_design and "controller.servo.design" not in varied)
     ):  # the file's gains, or the servo value varied, are the ones run: no design over them
         probe = probe.with_value("controller.servo.design", ServoDesignMode.NONE.value)
     template = parse_toml(probe.source)
